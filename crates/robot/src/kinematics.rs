@@ -1,0 +1,121 @@
+use mujoco_rs::prelude::*;
+use understudy_motion::{BodyKinematics, Quat, RobotMotion, Vec3, angular_velocities, central_differences};
+
+use crate::{Robot, RobotError};
+
+/// Kinematic queries on one robot through MuJoCo: set a configuration, run `mj_kinematics` and
+/// `mj_comPos`, then read body poses, Jacobians and the centre of mass.
+///
+/// Body indices are those of [`Robot::body_names`] (the world body excluded); MuJoCo's body id is
+/// the index + 1.
+pub struct Kinematics<'r> {
+    robot: &'r Robot,
+    data: MjData<&'r MjModel>,
+}
+
+impl<'r> Kinematics<'r> {
+    pub fn new(robot: &'r Robot) -> Self {
+        Self { robot, data: MjData::new(robot.model()) }
+    }
+
+    pub fn robot(&self) -> &'r Robot {
+        self.robot
+    }
+
+    /// Writes `qpos` from a floating base pose and joint positions (robot order).
+    pub fn set_configuration(&mut self, root_pos: &Vec3, root_quat: &Quat, joint_pos: &[f64]) {
+        let qpos = self.data.qpos_mut();
+        qpos[..3].copy_from_slice(root_pos.as_slice());
+        let q = root_quat.quaternion();
+        qpos[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+        for (joint, value) in self.robot.joints().iter().zip(joint_pos) {
+            qpos[joint.qpos_index] = *value;
+        }
+    }
+
+    /// Writes `qpos` directly (MuJoCo layout: position, quaternion w x y z, joints).
+    pub fn set_qpos(&mut self, qpos: &[f64]) {
+        self.data.qpos_mut().copy_from_slice(qpos);
+    }
+
+    pub fn qpos(&self) -> &[f64] {
+        self.data.qpos()
+    }
+
+    /// Positions and orientations of all bodies, and the subtree centres of mass.
+    pub fn forward(&mut self) {
+        self.data.kinematics();
+        self.data.com_pos();
+    }
+
+    pub fn body_pos(&self, body: usize) -> Vec3 {
+        Vec3::from(self.data.xpos()[body + 1])
+    }
+
+    pub fn body_quat(&self, body: usize) -> Quat {
+        let [w, x, y, z] = self.data.xquat()[body + 1];
+        Quat::new_normalize(nalgebra::Quaternion::new(w, x, y, z))
+    }
+
+    /// Whole-robot centre of mass, world frame.
+    pub fn center_of_mass(&self) -> Vec3 {
+        Vec3::from(self.data.subtree_com()[0])
+    }
+
+    /// Translational and rotational Jacobians of a body frame's origin, each `3 × nv`, row-major:
+    /// `v_body = J_p · qvel`, `ω_body = J_r · qvel` (world frame).
+    pub fn body_jacobian(&self, body: usize) -> (Vec<f64>, Vec<f64>) {
+        self.data.jac_body(true, true, body + 1)
+    }
+
+    /// Joint velocities, body poses and body velocities of every frame of `motion`.
+    ///
+    /// Root and joint velocities follow the finite-difference rules of
+    /// [`understudy_motion::central_differences`] and [`understudy_motion::angular_velocities`];
+    /// body velocities are then MuJoCo's (`mj_comVel`, `mj_objectVelocity`) for that `qvel`, which is
+    /// how the trainers' simulators report them.
+    pub fn derive(&mut self, motion: &RobotMotion) -> Result<BodyKinematics, RobotError> {
+        self.robot.check_joint_names(motion.joint_names())?;
+        let dt = motion.fps().frame_time_secs();
+        let joints = motion.joint_count();
+        let frames = motion.frames();
+        let bodies = self.robot.body_names().len();
+        let root_pos_flat: Vec<f64> = motion.root_pos().iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+        let root_lin_vel = central_differences(&root_pos_flat, 3, dt);
+        let root_ang_vel = angular_velocities(motion.root_quat(), 1, dt);
+        let joint_vel = motion.joint_vel();
+
+        let mut out = BodyKinematics {
+            fps: motion.fps(),
+            body_names: self.robot.body_names().clone(),
+            body_pos: Vec::with_capacity(frames * bodies),
+            body_quat: Vec::with_capacity(frames * bodies),
+            body_lin_vel: Vec::with_capacity(frames * bodies),
+            body_ang_vel: Vec::with_capacity(frames * bodies),
+            joint_vel: joint_vel.clone(),
+        };
+        for t in 0..frames {
+            let root_quat = motion.root_quat()[t];
+            self.set_configuration(&motion.root_pos()[t], &root_quat, motion.joint_pos_at(t));
+            // A free joint's angular velocity is in the body frame, its linear velocity in the world.
+            let omega_in_root = root_quat.inverse() * root_ang_vel[t];
+            let qvel = self.data.qvel_mut();
+            qvel[..3].copy_from_slice(&root_lin_vel[3 * t..3 * t + 3]);
+            qvel[3..6].copy_from_slice(omega_in_root.as_slice());
+            for (joint, value) in self.robot.joints().iter().zip(&joint_vel[t * joints..(t + 1) * joints]) {
+                qvel[joint.dof_index] = *value;
+            }
+            self.forward();
+            self.data.com_vel();
+            for body in 0..bodies {
+                out.body_pos.push(self.body_pos(body));
+                out.body_quat.push(self.body_quat(body));
+                // [angular; linear] at the body frame origin, world orientation.
+                let v = self.data.object_velocity(MjtObjBase::mjOBJ_XBODY, body + 1, false);
+                out.body_ang_vel.push(Vec3::new(v[0], v[1], v[2]));
+                out.body_lin_vel.push(Vec3::new(v[3], v[4], v[5]));
+            }
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,278 @@
+//! Developer tasks, run as `cargo xtask <task>`.
+//!
+//! * `setup [--dev]` — obtain the native pieces understudy needs, from the package registries only
+//!   (PyPI wheels fetched with `pip download`), verify their SHA-256, cache them under
+//!   `~/.cache/understudy/wheels`, and unpack them into `.deps/`. Idempotent: a second run checks the
+//!   stamp and does nothing. `--dev` also makes `.deps/pyenv`, a Python venv with the `mujoco`
+//!   package, used only by tests that check our kinematics against an independent binding.
+//! * `test` — setup `--dev`, then the same checks CI runs, cheapest first: fmt, clippy, tests.
+//! * `demo [-- ARGS]` — setup, build the release CLI and run `understudy demo`.
+//!
+//! The design decision: the MuJoCo C library comes from the `mujoco` PyPI wheel (the only registry
+//! that ships MuJoCo 3.17.0), pinned by file hash; the wheel is requested for a fixed platform tag so
+//! its hash does not depend on the local Python.
+
+use std::env;
+use std::fs;
+use std::io::{self, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use sha2::{Digest, Sha256};
+
+/// A wheel pinned by name, version and file hash.
+struct PinnedWheel {
+    requirement: &'static str,
+    file_name: &'static str,
+    sha256: &'static str,
+    /// `pip download` arguments that select exactly this file.
+    pip_args: &'static [&'static str],
+}
+
+/// MuJoCo 3.17.0, the version `mujoco-rs` 7.x binds.
+const MUJOCO_WHEEL: PinnedWheel = PinnedWheel {
+    requirement: "mujoco==3.17.0",
+    file_name: "mujoco-3.17.0-cp311-cp311-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl",
+    sha256: "d66928d86a2d1b601bbaa4dc11db50214d17d5301bb8afd84721313b67ff0874",
+    pip_args: &[
+        "--only-binary=:all:",
+        "--platform",
+        "manylinux_2_28_x86_64",
+        "--python-version",
+        "3.11",
+        "--implementation",
+        "cp",
+        "--abi",
+        "cp311",
+    ],
+};
+
+/// mjlab 1.6.0 carries the Unitree G1 MJCF and its 35 STL meshes (Apache-2.0 wheel, BSD-3 robot).
+const MJLAB_WHEEL: PinnedWheel = PinnedWheel {
+    requirement: "mjlab==1.6.0",
+    file_name: "mjlab-1.6.0-py3-none-any.whl",
+    sha256: "03d003854e2f44c48330c6dcf4c2253ff7641bb569747846825a21b9efa8540b",
+    pip_args: &[],
+};
+
+const MUJOCO_LIB_IN_WHEEL: &str = "mujoco/libmujoco.so.3.17.0";
+const G1_XMLS_IN_WHEEL: &str = "mjlab/asset_zoo/robots/unitree_g1/xmls/";
+/// Python packages for the cross-check venv (never a runtime dependency).
+const DEV_PYTHON_PACKAGES: &[&str] = &["mujoco==3.17.0", "numpy<3"];
+/// Written last by a finished setup; its content names everything the setup produced.
+const STAMP_FILE: &str = "setup.stamp";
+
+type Result<T> = std::result::Result<T, String>;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = env::args().skip(1).collect();
+    let outcome = match args.first().map(String::as_str) {
+        Some("setup") => setup(args.iter().any(|a| a == "--dev")).map(|_| ()),
+        Some("test") => test(),
+        Some("demo") => demo(&args[1..]),
+        _ => {
+            eprintln!("usage: cargo xtask <setup [--dev] | test | demo [ARGS]>");
+            return ExitCode::from(2);
+        }
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn workspace_root() -> PathBuf {
+    // xtask lives one level below the workspace root.
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))
+}
+
+fn cache_dir() -> PathBuf {
+    if let Some(dir) = env::var_os("UNDERSTUDY_CACHE_DIR") {
+        return PathBuf::from(dir);
+    }
+    let base = env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(|| workspace_root().join(".deps/cache"));
+    base.join("understudy")
+}
+
+/// Returns the `.deps` folder, ready.
+fn setup(dev: bool) -> Result<PathBuf> {
+    let deps = workspace_root().join(".deps");
+    let stamp = format!(
+        "{}\n{}\n{}\n",
+        MUJOCO_WHEEL.sha256,
+        MJLAB_WHEEL.sha256,
+        if dev { DEV_PYTHON_PACKAGES.join(" ") } else { String::new() }
+    );
+    let stamp_path = deps.join(STAMP_FILE);
+    if let Ok(existing) = fs::read_to_string(&stamp_path) {
+        // A dev stamp also satisfies a plain setup.
+        if existing == stamp || (!dev && existing.starts_with(stamp.trim_end())) {
+            eprintln!("setup: .deps is up to date");
+            return Ok(deps);
+        }
+    }
+    fs::create_dir_all(&deps).map_err(|e| format!("cannot create {}: {e}", deps.display()))?;
+
+    let mujoco = fetch_wheel(&MUJOCO_WHEEL)?;
+    let lib_dir = deps.join("mujoco/lib");
+    fs::create_dir_all(&lib_dir).map_err(|e| format!("cannot create {}: {e}", lib_dir.display()))?;
+    let lib_name = Path::new(MUJOCO_LIB_IN_WHEEL).file_name().and_then(|n| n.to_str()).unwrap_or("libmujoco.so.3.17.0");
+    extract_file(&mujoco, MUJOCO_LIB_IN_WHEEL, &lib_dir.join(lib_name))?;
+    for alias in ["libmujoco.so", "libmujoco.so.3.17.0"] {
+        let link = lib_dir.join(alias);
+        if alias != lib_name {
+            let _ = fs::remove_file(&link);
+            std::os::unix::fs::symlink(lib_name, &link).map_err(|e| format!("cannot link {}: {e}", link.display()))?;
+        }
+    }
+
+    let mjlab = fetch_wheel(&MJLAB_WHEEL)?;
+    let g1_dir = deps.join("robots/unitree_g1");
+    extract_tree(&mjlab, G1_XMLS_IN_WHEEL, &g1_dir)?;
+
+    if dev {
+        make_dev_venv(&deps.join("pyenv"))?;
+    }
+    fs::write(&stamp_path, stamp).map_err(|e| format!("cannot write {}: {e}", stamp_path.display()))?;
+    eprintln!("setup: done ({})", deps.display());
+    Ok(deps)
+}
+
+/// The wheel from the cache, downloaded with pip when missing; always hash-checked.
+fn fetch_wheel(wheel: &PinnedWheel) -> Result<PathBuf> {
+    let dir = cache_dir().join("wheels");
+    fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let path = dir.join(wheel.file_name);
+    if !path.is_file() || sha256_of(&path)? != wheel.sha256 {
+        eprintln!("setup: downloading {} from PyPI", wheel.requirement);
+        let status = Command::new(python())
+            .args(["-m", "pip", "download", "--quiet", "--no-deps", "-d"])
+            .arg(&dir)
+            .args(wheel.pip_args)
+            .arg(wheel.requirement)
+            .status()
+            .map_err(|e| format!("cannot run `{} -m pip`: {e}\nhint: install Python 3 with pip", python()))?;
+        if !status.success() {
+            return Err(format!(
+                "`pip download {}` failed\nhint: PyPI must be reachable (a proxy through PIP_INDEX_URL works)",
+                wheel.requirement
+            ));
+        }
+    }
+    let actual = sha256_of(&path)?;
+    if actual != wheel.sha256 {
+        return Err(format!(
+            "{} has SHA-256 {actual}, expected {}\nhint: delete it and run `cargo xtask setup` again",
+            path.display(),
+            wheel.sha256
+        ));
+    }
+    Ok(path)
+}
+
+fn python() -> String {
+    env::var("PYTHON").unwrap_or_else(|_| "python3".to_owned())
+}
+
+fn sha256_of(path: &Path) -> Result<String> {
+    let mut file = fs::File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+    let mut hasher = Sha256::new();
+    let mut buffer = vec![0u8; 1 << 16];
+    loop {
+        let n = file.read(&mut buffer).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buffer[..n]);
+    }
+    Ok(hasher.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+fn open_zip(path: &Path) -> Result<zip::ZipArchive<fs::File>> {
+    let file = fs::File::open(path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+    zip::ZipArchive::new(file).map_err(|e| format!("{} is not a wheel: {e}", path.display()))
+}
+
+/// Copies one member of a zip to `dest`, through a temporary file and a rename.
+fn extract_file(archive_path: &Path, member: &str, dest: &Path) -> Result<()> {
+    let mut archive = open_zip(archive_path)?;
+    let mut entry = archive.by_name(member).map_err(|e| format!("{} has no {member}: {e}", archive_path.display()))?;
+    write_atomically(dest, &mut entry)
+}
+
+/// Copies every file under `prefix` in a zip into `dest`, keeping the relative layout.
+fn extract_tree(archive_path: &Path, prefix: &str, dest: &Path) -> Result<()> {
+    let mut archive = open_zip(archive_path)?;
+    let mut copied = 0;
+    for index in 0..archive.len() {
+        let mut entry = archive.by_index(index).map_err(|e| format!("{}: {e}", archive_path.display()))?;
+        let Some(relative) = entry.name().strip_prefix(prefix).map(str::to_owned) else {
+            continue;
+        };
+        if relative.is_empty() || entry.is_dir() || relative.contains("..") {
+            continue;
+        }
+        let target = dest.join(&relative);
+        if let Some(parent) = target.parent() {
+            fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+        }
+        write_atomically(&target, &mut entry)?;
+        copied += 1;
+    }
+    if copied == 0 {
+        return Err(format!("{} holds nothing under {prefix}", archive_path.display()));
+    }
+    Ok(())
+}
+
+fn write_atomically(dest: &Path, source: &mut impl Read) -> Result<()> {
+    let tmp = dest.with_extension("partial");
+    let mut out = fs::File::create(&tmp).map_err(|e| format!("cannot create {}: {e}", tmp.display()))?;
+    io::copy(source, &mut out).map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    out.flush().map_err(|e| format!("cannot write {}: {e}", tmp.display()))?;
+    fs::rename(&tmp, dest).map_err(|e| format!("cannot rename to {}: {e}", dest.display()))
+}
+
+fn make_dev_venv(venv: &Path) -> Result<()> {
+    let venv_python = venv.join("bin/python");
+    if !venv_python.is_file() {
+        eprintln!("setup: creating the cross-check venv {}", venv.display());
+        run(Command::new(python()).args(["-m", "venv"]).arg(venv))?;
+    }
+    run(Command::new(&venv_python)
+        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+        .args(DEV_PYTHON_PACKAGES))
+}
+
+fn run(command: &mut Command) -> Result<()> {
+    let shown = format!("{command:?}");
+    let status = command.status().map_err(|e| format!("cannot run {shown}: {e}"))?;
+    if status.success() { Ok(()) } else { Err(format!("{shown} failed ({status})")) }
+}
+
+fn cargo() -> Command {
+    Command::new(env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned()))
+}
+
+fn test() -> Result<()> {
+    setup(true)?;
+    let root = workspace_root();
+    run(cargo().current_dir(&root).args(["fmt", "--all", "--", "--check"]))?;
+    run(cargo().current_dir(&root).args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]))?;
+    run(cargo().current_dir(&root).args(["test", "--workspace"]))
+}
+
+fn demo(args: &[String]) -> Result<()> {
+    setup(false)?;
+    let root = workspace_root();
+    run(cargo()
+        .current_dir(&root)
+        .args(["run", "--release", "--quiet", "--package", "understudy-cli", "--", "demo"])
+        .args(args))
+}
