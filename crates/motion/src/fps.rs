@@ -4,8 +4,9 @@ use crate::MotionError;
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
 pub struct Fps(f64);
 
-/// Rates read from text (`Frame Time: 0.0333333`) snap to the nearest integer when this close to it.
-const INTEGER_SNAP_TOLERANCE: f64 = 1e-3;
+/// Rates read from text snap to the nearest integer when within this fraction of it: frame times
+/// printed with 6 decimals (`0.008333` for 120 fps) are off by up to 6e-5 relative.
+const INTEGER_SNAP_RELATIVE_TOLERANCE: f64 = 1e-4;
 
 impl Fps {
     pub fn new(frames_per_sec: f64) -> Result<Self, MotionError> {
@@ -16,11 +17,12 @@ impl Fps {
         }
     }
 
-    /// From a frame period, snapping `1/0.0333333 = 30.0000003` to 30 (see [`INTEGER_SNAP_TOLERANCE`]).
+    /// From a frame period, snapping `1/0.008333 = 120.0048` to 120 (see
+    /// [`INTEGER_SNAP_RELATIVE_TOLERANCE`]).
     pub fn from_frame_time(frame_time_secs: f64) -> Result<Self, MotionError> {
         let raw = 1.0 / frame_time_secs;
         let rounded = raw.round();
-        if (raw - rounded).abs() < INTEGER_SNAP_TOLERANCE && rounded > 0.0 {
+        if rounded > 0.0 && (raw - rounded).abs() < INTEGER_SNAP_RELATIVE_TOLERANCE * rounded {
             Self::new(rounded)
         } else {
             Self::new(raw)
@@ -59,6 +61,7 @@ mod tests {
         assert_eq!(Fps::from_frame_time(0.0333333).unwrap().get(), 30.0);
         assert_eq!(Fps::from_frame_time(0.0083333).unwrap().get(), 120.0);
         assert_eq!(Fps::from_frame_time(0.016667).unwrap().get(), 60.0);
+        assert_eq!(Fps::from_frame_time(0.008333).unwrap().get(), 120.0);
         let odd = Fps::from_frame_time(0.037).unwrap().get();
         assert!((odd - 27.027027).abs() < 1e-5);
     }
