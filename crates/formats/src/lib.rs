@@ -22,6 +22,13 @@
 pub mod atomic;
 pub mod bvh;
 mod error;
+pub mod gmr_pickle;
+pub mod mjlab_npz;
+pub mod native;
+pub mod npz;
+pub mod pickle;
 pub mod quat;
+pub mod robot_csv;
+pub mod smpl;
 
 pub use error::{FormatError, Location, Result};
