@@ -1,1 +1,151 @@
-fn main() {}
+//! `understudy`: teach a humanoid robot new tasks from synthetic videos.
+//!
+//! This binary is the only place that prints, exits, or uses `anyhow`-style error plumbing; every
+//! error from the libraries is handled once, in [`main`], as `error: …` then `hint: …`.
+
+mod convert;
+mod demo;
+mod failure;
+mod input;
+mod inspect;
+mod keyframes;
+mod robot_cmd;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+pub use failure::Failure;
+
+/// understudy — synthetic videos to humanoid robot skills: motion data, retargeting, stitching,
+/// tracking policies, for the Unitree G1 in MuJoCo.
+#[derive(Debug, Parser)]
+#[command(name = "understudy", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Describe a robot: sizes, joints, actuators, limits, mass.
+    Robot {
+        #[command(subcommand)]
+        command: RobotCommand,
+    },
+    /// Say what a motion file holds: format, frames, fps, duration, skeleton or joints, warnings.
+    Inspect {
+        /// A .bvh, .csv, .npz, .pkl or .umotion file.
+        file: PathBuf,
+        #[command(flatten)]
+        read: ReadArgs,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Convert a motion between formats (robot: npz, csv, pkl, native; human: bvh, native).
+    Convert {
+        input: PathBuf,
+        /// Output file; its extension picks the format unless --to is given.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum)]
+        to: Option<OutputFormat>,
+        /// Resample to this frame rate (npz defaults to 50, the trainers' rate).
+        #[arg(long)]
+        fps: Option<f64>,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Run the built-in example end to end and write its outputs to a folder.
+    Demo {
+        /// Where the outputs go.
+        #[arg(short, long, default_value = "understudy-demo")]
+        output: PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum RobotCommand {
+    /// Sizes, joints (range, motor, gains, effort, speed), bodies, mass.
+    Show {
+        #[arg(long, default_value = "g1")]
+        robot: String,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the composed MJCF (kinematics, meshes, actuators, floor, options, keyframe).
+    Mjcf {
+        #[arg(long, default_value = "g1")]
+        robot: String,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+/// How to read inputs.
+#[derive(Debug, Clone, clap::Args)]
+struct ReadArgs {
+    /// Robot of robot-motion files: a built-in name or a robot TOML file.
+    #[arg(long, default_value = "g1")]
+    robot: String,
+    /// Frame rate of inputs that store none (Unitree CSV).
+    #[arg(long, default_value_t = understudy_formats::robot_csv::CSV_DEFAULT_FPS)]
+    input_fps: f64,
+    /// BVH length unit.
+    #[arg(long, value_enum, default_value_t = BvhUnits::Auto)]
+    bvh_units: BvhUnits,
+    /// Your SMPL-X body-model file (.npz), for AMASS and GVHMR inputs.
+    #[arg(long, env = "UNDERSTUDY_SMPLX_MODEL")]
+    body_model: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum BvhUnits {
+    Auto,
+    Cm,
+    M,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OutputFormat {
+    /// mjlab / BeyondMimic motion npz.
+    Npz,
+    /// Unitree CSV (xyzw, no header).
+    Csv,
+    /// GMR pickle.
+    Pkl,
+    /// understudy's lossless .umotion.
+    Native,
+    /// BVH (human motion).
+    Bvh,
+}
+
+fn main() -> ExitCode {
+    // Die quietly when the reader of our output goes away (`understudy inspect … | head`).
+    // SAFETY: called first, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let cli = Cli::parse();
+    let outcome = match cli.command {
+        Command::Robot { command: RobotCommand::Show { robot, json } } => robot_cmd::show(&robot, json),
+        Command::Robot { command: RobotCommand::Mjcf { robot, output } } => robot_cmd::mjcf(&robot, &output),
+        Command::Inspect { file, read, json } => inspect::run(&file, &read, json),
+        Command::Convert { input, output, to, fps, read } => convert::run(&input, &output, to, fps, &read),
+        Command::Demo { output } => demo::run(&output),
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(failure) => {
+            eprintln!("error: {}", failure.message);
+            if !failure.hint.is_empty() {
+                eprintln!("hint: {}", failure.hint);
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

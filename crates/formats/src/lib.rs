@@ -19,6 +19,7 @@
 //! What this crate does not do: forward kinematics of robots (the robot crate derives the body
 //! poses the npz writer stores) and anything with the network.
 
+pub mod any;
 pub mod atomic;
 pub mod bvh;
 mod error;

@@ -40,7 +40,8 @@ impl Fps {
 
 impl std::fmt::Display for Fps {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.0.fract() == 0.0 { write!(f, "{}", self.0 as i64) } else { write!(f, "{:.3}", self.0) }
+        let text = if self.0.fract() == 0.0 { format!("{}", self.0 as i64) } else { format!("{:.3}", self.0) };
+        f.pad(&text)
     }
 }
 

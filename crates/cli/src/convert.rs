@@ -1,0 +1,110 @@
+use std::path::Path;
+
+use understudy_formats::any::AnyMotion;
+use understudy_formats::{bvh, gmr_pickle, mjlab_npz, native, robot_csv};
+use understudy_motion::Fps;
+use understudy_robot::{Kinematics, Robot};
+
+use crate::failure::{Failure, Outcome};
+use crate::{OutputFormat, ReadArgs, input};
+
+/// The tracking trainers (BeyondMimic, mjlab) read motion at 50 fps.
+const MJLAB_FPS: f64 = 50.0;
+
+fn format_from_extension(path: &Path) -> Option<OutputFormat> {
+    match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+        "npz" => Some(OutputFormat::Npz),
+        "csv" => Some(OutputFormat::Csv),
+        "pkl" | "pickle" => Some(OutputFormat::Pkl),
+        "bvh" => Some(OutputFormat::Bvh),
+        e if e == native::NATIVE_EXTENSION => Some(OutputFormat::Native),
+        _ => None,
+    }
+}
+
+pub fn run(input_path: &Path, output: &Path, to: Option<OutputFormat>, fps: Option<f64>, args: &ReadArgs) -> Outcome {
+    let format = to.or_else(|| format_from_extension(output)).ok_or_else(|| {
+        Failure::new(
+            format!("cannot tell the output format of {}", output.display()),
+            "use an extension (.npz, .csv, .pkl, .bvh, .umotion) or pass --to",
+        )
+    })?;
+    let target_fps = match (fps, format) {
+        (Some(f), _) => Some(f),
+        (None, OutputFormat::Npz) => Some(MJLAB_FPS),
+        (None, _) => None,
+    };
+    let target_fps = target_fps
+        .map(|f| Fps::new(f).map_err(|e| Failure::new(e.to_string(), "--fps must be a positive number")))
+        .transpose()?;
+    let input = input::read(input_path, args)?;
+    for warning in &input.loaded.warnings {
+        eprintln!("warning: {warning}");
+    }
+    match (&input.loaded.motion, input.robot.as_ref()) {
+        (AnyMotion::Robot(motion), Some(robot)) => {
+            let motion = match target_fps {
+                Some(f) if f != motion.fps() => motion.resample(f),
+                _ => motion.clone(),
+            };
+            write_robot(output, format, &motion, robot)?;
+            println!(
+                "wrote {} ({} frames at {} fps, {})",
+                output.display(),
+                motion.frames(),
+                motion.fps(),
+                robot.name()
+            );
+            Ok(())
+        }
+        (AnyMotion::Human(motion), _) => {
+            let motion = match target_fps {
+                Some(f) if f != motion.fps() => motion.resample(f),
+                _ => motion.clone(),
+            };
+            match format {
+                OutputFormat::Bvh => bvh::write_bvh(output, &motion)?,
+                OutputFormat::Native => native::write_native_human(output, &motion)?,
+                _ => {
+                    return Err(Failure::new(
+                        format!("{} holds human motion; {:?} holds robot motion", input_path.display(), format),
+                        "human motion becomes robot motion by retargeting; convert it to .bvh or .umotion here",
+                    ));
+                }
+            }
+            println!(
+                "wrote {} ({} frames at {} fps, {} joints)",
+                output.display(),
+                motion.frames(),
+                motion.fps(),
+                motion.skeleton().len()
+            );
+            Ok(())
+        }
+        (AnyMotion::Robot(_), None) => Err(Failure::new("robot motion without a robot", "pass --robot")),
+    }
+}
+
+pub fn write_robot(
+    output: &Path,
+    format: OutputFormat,
+    motion: &understudy_motion::RobotMotion,
+    robot: &Robot,
+) -> Outcome {
+    match format {
+        OutputFormat::Npz => {
+            let kinematics = Kinematics::new(robot).derive(motion)?;
+            mjlab_npz::write_mjlab_npz(output, motion, &kinematics)?;
+        }
+        OutputFormat::Csv => robot_csv::write_robot_csv(output, motion)?,
+        OutputFormat::Pkl => gmr_pickle::write_gmr_pickle(output, motion)?,
+        OutputFormat::Native => native::write_native_robot(output, robot.name(), motion)?,
+        OutputFormat::Bvh => {
+            return Err(Failure::new(
+                "BVH holds human motion, not robot motion",
+                "write robot motion as .npz, .csv, .pkl or .umotion",
+            ));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,99 @@
+//! `understudy demo`: the built-in example, end to end, offline. It grows as stages land; today it
+//! authors a G1 clip from keyframes, writes it in every robot format the trainers and retargeters
+//! use, reads each file back, checks it against forward kinematics, and writes the robot's MJCF.
+
+use std::path::Path;
+use std::time::Instant;
+
+use understudy_formats::any::AnyMotion;
+use understudy_motion::RobotMotion;
+use understudy_robot::{Kinematics, Robot};
+
+use crate::failure::{Failure, Outcome};
+use crate::keyframes::KeyframeClip;
+use crate::{OutputFormat, ReadArgs, convert, input};
+
+const WAVE: &str = include_str!("../../../examples/g1_wave.toml");
+
+pub fn run(dir: &Path) -> Outcome {
+    let started = Instant::now();
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Failure::new(format!("cannot create {}: {e}", dir.display()), "choose another -o folder"))?;
+    let clip = KeyframeClip::from_toml(WAVE, "examples/g1_wave.toml")?;
+    let robot = Robot::from_name(&clip.robot)?;
+    println!(
+        "robot    {}: nq {} nv {} nu {}, {:.2} kg, {} bodies",
+        robot.name(),
+        robot.nq(),
+        robot.nv(),
+        robot.nu(),
+        robot.total_mass_kg(),
+        robot.body_names().len()
+    );
+    let motion = clip.sample(&robot)?;
+    println!(
+        "authored wave: {} frames at {} fps ({:.1} s) from {} keyframes",
+        motion.frames(),
+        motion.fps(),
+        motion.duration_secs(),
+        clip.keys.len()
+    );
+    report_hand_height(&robot, &motion);
+
+    let args = ReadArgs {
+        robot: robot.name().to_owned(),
+        input_fps: motion.fps().get(),
+        bvh_units: crate::BvhUnits::Auto,
+        body_model: None,
+    };
+    let outputs = [
+        ("wave.csv", OutputFormat::Csv, None),
+        ("wave.npz", OutputFormat::Npz, Some(50.0)),
+        ("wave.pkl", OutputFormat::Pkl, None),
+        ("wave.umotion", OutputFormat::Native, None),
+    ];
+    println!();
+    println!("  {:<14} {:<12} {:>6} {:>5}  check", "file", "format", "frames", "fps");
+    for (name, format, fps) in outputs {
+        let path = dir.join(name);
+        let written = match fps {
+            Some(f) => motion.resample(understudy_motion::Fps::new(f).map_err(|e| Failure::new(e.to_string(), ""))?),
+            None => motion.clone(),
+        };
+        convert::write_robot(&path, format, &written, &robot)?;
+        let back = input::read(&path, &args)?;
+        let AnyMotion::Robot(read) = &back.loaded.motion else {
+            return Err(Failure::new(format!("{name} read back as human motion"), "this is a bug in understudy"));
+        };
+        let worst_joint =
+            read.joint_pos().iter().zip(written.joint_pos()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let check = match &back.loaded.kinematics {
+            Some(k) => format!(
+                "joints ±{worst_joint:.1e} rad, bodies vs FK ±{:.1e} m",
+                input::worst_body_position_error(&robot, read, &k.body_pos)
+            ),
+            None => format!("joints ±{worst_joint:.1e} rad"),
+        };
+        println!("  {:<14} {:<12} {:>6} {:>5}  {check}", name, back.loaded.format.name(), read.frames(), read.fps());
+    }
+    let scene = dir.join("g1_scene.xml");
+    understudy_formats::atomic::write_atomically(&scene, |w| std::io::Write::write_all(w, robot.mjcf().as_bytes()))?;
+    println!("  {:<14} MJCF with actuators, floor, options, default keyframe", "g1_scene.xml");
+    println!();
+    println!("done in {:.1} s; outputs in {}", started.elapsed().as_secs_f64(), dir.display());
+    Ok(())
+}
+
+fn report_hand_height(robot: &Robot, motion: &RobotMotion) {
+    let (Some(right), Some(head)) = (robot.end_effector("right_hand"), robot.body_index("torso_link")) else { return };
+    let mut kin = Kinematics::new(robot);
+    let mut peak = f64::NEG_INFINITY;
+    let mut torso = 0.0;
+    for t in 0..motion.frames() {
+        kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
+        kin.forward();
+        peak = peak.max(kin.body_pos(right).z);
+        torso = kin.body_pos(head).z;
+    }
+    println!("right hand peaks at {peak:.2} m (torso frame at {torso:.2} m)");
+}

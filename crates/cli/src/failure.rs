@@ -1,0 +1,29 @@
+use understudy_formats::FormatError;
+use understudy_robot::RobotError;
+
+/// A command that could not finish: what went wrong and what the user can do.
+#[derive(Debug)]
+pub struct Failure {
+    pub message: String,
+    pub hint: String,
+}
+
+impl Failure {
+    pub fn new(message: impl Into<String>, hint: impl Into<String>) -> Self {
+        Self { message: message.into(), hint: hint.into() }
+    }
+}
+
+impl From<FormatError> for Failure {
+    fn from(e: FormatError) -> Self {
+        Self { message: e.to_string(), hint: e.hint }
+    }
+}
+
+impl From<RobotError> for Failure {
+    fn from(e: RobotError) -> Self {
+        Self { hint: e.hint(), message: e.to_string() }
+    }
+}
+
+pub type Outcome = Result<(), Failure>;

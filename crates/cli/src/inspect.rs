@@ -1,0 +1,92 @@
+use std::path::Path;
+
+use serde::Serialize;
+use understudy_formats::any::AnyMotion;
+
+use crate::ReadArgs;
+use crate::failure::{Failure, Outcome};
+use crate::input;
+
+#[derive(Serialize)]
+struct Report {
+    file: String,
+    format: &'static str,
+    /// `human` or `robot`.
+    kind: &'static str,
+    frames: usize,
+    fps: f64,
+    duration_secs: f64,
+    /// Human: skeleton joints; robot: actuated joints.
+    joints: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    robot: Option<String>,
+    /// Human: skeleton height at frame 0 (highest minus lowest joint), metres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    height_m: Option<f64>,
+    /// Robot: lowest and highest root height over the clip, metres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    root_height_range_m: Option<[f64; 2]>,
+    warnings: Vec<String>,
+}
+
+pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
+    let input = input::read(path, args)?;
+    let loaded = &input.loaded;
+    let mut report = Report {
+        file: path.display().to_string(),
+        format: loaded.format.name(),
+        kind: "human",
+        frames: loaded.motion.frames(),
+        fps: loaded.motion.fps().get(),
+        duration_secs: loaded.motion.duration_secs(),
+        joints: Vec::new(),
+        robot: None,
+        height_m: None,
+        root_height_range_m: None,
+        warnings: loaded.warnings.clone(),
+    };
+    match &loaded.motion {
+        AnyMotion::Human(motion) => {
+            report.joints = motion.skeleton().names().map(str::to_owned).collect();
+            let heights = (0..motion.skeleton().len()).map(|j| motion.position(0, j).z);
+            let (lo, hi) = heights.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| (lo.min(z), hi.max(z)));
+            report.height_m = Some(hi - lo);
+        }
+        AnyMotion::Robot(motion) => {
+            report.kind = "robot";
+            report.joints = motion.joint_names().to_vec();
+            report.robot = loaded.robot.clone().or_else(|| input.robot.as_ref().map(|r| r.name().to_owned()));
+            let (lo, hi) = motion
+                .root_pos()
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
+            report.root_height_range_m = Some([lo, hi]);
+        }
+    }
+    if json {
+        let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::new(e.to_string(), ""))?;
+        println!("{text}");
+        return Ok(());
+    }
+    println!("{}", report.file);
+    println!("  format    {} ({} motion)", report.format, report.kind);
+    println!("  frames    {} at {} fps = {:.3} s", report.frames, loaded.motion.fps(), report.duration_secs);
+    if let Some(robot) = &report.robot {
+        println!("  robot     {robot}");
+    }
+    let label = if report.kind == "human" { "skeleton" } else { "joints" };
+    let shown: Vec<&str> = report.joints.iter().take(8).map(String::as_str).collect();
+    let more = report.joints.len().saturating_sub(shown.len());
+    let tail = if more > 0 { format!(", … {more} more") } else { String::new() };
+    println!("  {label:<9} {} ({}{tail})", report.joints.len(), shown.join(", "));
+    if let Some(height) = report.height_m {
+        println!("  height    {height:.2} m at frame 0");
+    }
+    if let Some([lo, hi]) = report.root_height_range_m {
+        println!("  root z    {lo:.3} … {hi:.3} m");
+    }
+    for warning in &report.warnings {
+        println!("  warning: {warning}");
+    }
+    Ok(())
+}
