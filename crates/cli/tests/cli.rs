@@ -1,0 +1,204 @@
+//! Whole CLI runs: the commands a user types, their output, their errors, and the files they
+//! write checked by independent readers (Python numpy, pickle and mujoco).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use rand::{Rng, SeedableRng};
+
+fn understudy(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_understudy")).args(args).output().expect("run understudy")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = understudy(args);
+    assert!(out.status.success(), "understudy {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs a command that must fail; returns stderr, which must be `error: …` then `hint: …`.
+fn fails(args: &[&str]) -> String {
+    let out = understudy(args);
+    assert!(!out.status.success(), "understudy {args:?} should have failed");
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert!(lines.len() == 2 && lines[0].starts_with("error: ") && lines[1].starts_with("hint: "), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+fn python(script: &str, args: &[&str]) -> String {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python").join(script);
+    let out = Command::new(understudy_testdata::check_python()).arg(&script).args(args).output().unwrap();
+    assert!(out.status.success(), "{script:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// A G1 CSV with a moving, turning root and joints across their ranges (seeded).
+fn write_random_csv(path: &Path, frames: usize) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut text = String::new();
+    for t in 0..frames {
+        let yaw: f64 = 0.02 * t as f64;
+        let tilt: f64 = rng.gen_range(-0.1..0.1);
+        let q = nalgebra::UnitQuaternion::from_euler_angles(tilt, 0.5 * tilt, yaw);
+        let mut row = vec![0.01 * t as f64, -0.005 * t as f64, 0.75 + 0.02 * tilt, q.i, q.j, q.k, q.w];
+        row.extend((0..29).map(|_| rng.gen_range(-0.25..0.25)));
+        let fields: Vec<String> = row.iter().map(|x| format!("{x:?}")).collect();
+        text.push_str(&fields.join(","));
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+fn read_csv(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path).unwrap().lines().map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect()
+}
+
+#[test]
+fn robot_show_json_has_the_g1_sizes() {
+    let json: serde_json::Value = serde_json::from_str(&ok(&["robot", "show", "--json"])).unwrap();
+    assert_eq!(json["nq"], 36);
+    assert_eq!(json["nv"], 35);
+    assert_eq!(json["nu"], 29);
+    assert_eq!(json["joints"].as_array().unwrap().len(), 29);
+    assert_eq!(json["bodies"].as_array().unwrap().len(), 30);
+    assert_eq!(json["joints"][3]["name"], "left_knee_joint");
+    let kp = json["joints"][3]["kp"].as_f64().unwrap();
+    assert!((kp - 99.10).abs() < 0.01, "{kp}");
+    let text = ok(&["robot", "show"]);
+    assert!(text.contains("nq 36  nv 35  nu 29  bodies 30  mass 33.34 kg"), "{text}");
+}
+
+#[test]
+fn inspect_json_reports_format_frames_fps() {
+    let bvh = understudy_testdata::shared_data().join("mocap/lafan1/fallAndGetUp1_subject1.bvh");
+    let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&bvh), "--json"])).unwrap();
+    assert_eq!(json["format"], "bvh");
+    assert_eq!(json["frames"], 5046);
+    assert_eq!(json["fps"], 30.0);
+    assert!(json["warnings"][0].as_str().unwrap().contains("5047"));
+}
+
+#[test]
+fn csv_to_npz_to_csv_is_exact_to_float32() {
+    let dir = understudy_testdata::scratch_dir("cli_csv_npz_csv");
+    let (csv, npz, back) = (dir.join("in.csv"), dir.join("mid.npz"), dir.join("back.csv"));
+    write_random_csv(&csv, 90);
+    ok(&["convert", s(&csv), "-o", s(&npz), "--fps", "30"]);
+    ok(&["convert", s(&npz), "-o", s(&back)]);
+    let (original, returned) = (read_csv(&csv), read_csv(&back));
+    assert_eq!(original.len(), returned.len());
+    for (row, (a, b)) in original.iter().zip(&returned).enumerate() {
+        assert_eq!(a.len(), 36);
+        for (col, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(*x as f32, *y as f32, "row {row} column {col}: {x} became {y}");
+        }
+    }
+}
+
+#[test]
+fn npz_loads_in_python_with_the_beyondmimic_layout_and_fk() {
+    let dir = understudy_testdata::scratch_dir("cli_npz_python");
+    let (csv, npz) = (dir.join("in.csv"), dir.join("out.npz"));
+    write_random_csv(&csv, 60);
+    ok(&["convert", s(&csv), "-o", s(&npz)]);
+    let scene = understudy_testdata::shared_data().join("robots/unitree_g1/scene.xml");
+    let line = python("check_mjlab_npz.py", &[s(&npz), s(&scene)]);
+    let worst: f64 = line.trim().strip_prefix("ok ").unwrap().parse().unwrap();
+    // float32 storage of positions within a few metres: error ≲ 1e-6 m.
+    assert!(worst < 2e-6, "body_pos_w differs from Python FK by {worst} m");
+}
+
+#[test]
+fn gmr_pickles_interoperate_with_python() {
+    let dir = understudy_testdata::scratch_dir("cli_gmr_pickle");
+    for protocol in ["2", "4", "5"] {
+        let theirs = dir.join(format!("gmr_p{protocol}.pkl"));
+        python("gmr_pickle.py", &["write", s(&theirs), protocol]);
+        let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&theirs), "--json"])).unwrap();
+        assert_eq!(
+            (json["format"].as_str(), json["frames"].as_u64()),
+            (Some("gmr-pkl"), Some(5)),
+            "protocol {protocol}"
+        );
+        let ours = dir.join(format!("ours_p{protocol}.pkl"));
+        ok(&["convert", s(&theirs), "-o", s(&ours)]);
+        let summary = python("gmr_pickle.py", &["check", s(&ours)]);
+        // fps, shapes, Σ w of the quaternions = 5 cos(0.25), Σ dof_pos = 0 (antisymmetric columns).
+        let fields: Vec<&str> = summary.split_whitespace().collect();
+        assert_eq!(fields[0], "30");
+        let w_sum: f64 = fields[fields.len() - 2].parse().unwrap();
+        assert!((w_sum - 5.0 * 0.25f64.cos()).abs() < 1e-15, "{summary}");
+    }
+}
+
+#[test]
+fn an_npz_in_another_body_order_is_refused() {
+    let dir = understudy_testdata::scratch_dir("cli_npz_order");
+    let (csv, npz, isaac) = (dir.join("in.csv"), dir.join("ours.npz"), dir.join("isaac.npz"));
+    write_random_csv(&csv, 20);
+    ok(&["convert", s(&csv), "-o", s(&npz)]);
+    python("permute_npz.py", &[s(&npz), s(&isaac)]);
+    let stderr = fails(&["inspect", s(&isaac)]);
+    assert!(stderr.contains("body order"), "{stderr}");
+}
+
+#[test]
+fn errors_name_the_file_and_line_and_give_a_hint() {
+    let dir = understudy_testdata::scratch_dir("cli_errors");
+    let bad_csv = dir.join("bad.csv");
+    std::fs::write(&bad_csv, "0,0,0.75,0,0,0,1\n").unwrap();
+    let stderr = fails(&["inspect", s(&bad_csv)]);
+    assert!(stderr.contains("bad.csv, line 1: row has 7 columns, expected 36"), "{stderr}");
+    let stderr = fails(&["inspect", s(&dir.join("missing.bvh"))]);
+    assert!(stderr.contains("missing.bvh"), "{stderr}");
+    let stderr = fails(&["robot", "show", "--robot", "h1"]);
+    assert!(stderr.contains("unknown robot `h1`") && stderr.contains("g1"), "{stderr}");
+    let human = understudy_testdata::shared_data().join("mocap/cmu/002_01.bvh");
+    let stderr = fails(&["convert", s(&human), "-o", s(&dir.join("x.npz"))]);
+    assert!(stderr.contains("retargeting"), "{stderr}");
+    let amass = dir.join("amass.npz");
+    python_write_amass(&amass);
+    let stderr = fails(&["inspect", s(&amass)]);
+    assert!(stderr.contains("--body-model"), "{stderr}");
+}
+
+fn python_write_amass(path: &PathBuf) {
+    let code = "import numpy as np, sys; np.savez(sys.argv[1], poses=np.zeros((3,165)), trans=np.zeros((3,3)), betas=np.zeros(16), mocap_framerate=120.0)";
+    let out = Command::new(understudy_testdata::check_python()).args(["-c", code, s(path)]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn bvh_converts_to_native_and_back_losslessly() {
+    let dir = understudy_testdata::scratch_dir("cli_bvh_native");
+    let bvh = understudy_testdata::shared_data().join("mocap/bandai/dataset-1_byebye_normal_001.bvh");
+    let native = dir.join("wave.umotion");
+    ok(&["convert", s(&bvh), "-o", s(&native)]);
+    let a: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&bvh), "--json"])).unwrap();
+    let b: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&native), "--json"])).unwrap();
+    assert_eq!(a["frames"], b["frames"]);
+    assert_eq!(a["joints"], b["joints"]);
+    assert_eq!(a["height_m"], b["height_m"], "native must keep every bit");
+    let written = dir.join("again.bvh");
+    ok(&["convert", s(&native), "-o", s(&written)]);
+    let c: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&written), "--json"])).unwrap();
+    let (ha, hc) = (a["height_m"].as_f64().unwrap(), c["height_m"].as_f64().unwrap());
+    assert!((ha - hc).abs() < 1e-6, "{ha} vs {hc}");
+}
+
+#[test]
+fn the_demo_writes_every_format() {
+    let dir = understudy_testdata::scratch_dir("cli_demo");
+    let text = ok(&["demo", "-o", s(&dir)]);
+    for file in ["wave.csv", "wave.npz", "wave.pkl", "wave.umotion", "g1_scene.xml"] {
+        assert!(dir.join(file).is_file(), "{file} missing\n{text}");
+    }
+    let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&dir.join("wave.npz")), "--json"])).unwrap();
+    assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
+}
