@@ -3,6 +3,8 @@
 //! This binary is the only place that prints, exits, or uses `anyhow`-style error plumbing; every
 //! error from the libraries is handled once, in [`main`], as `error: …` then `hint: …`.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used))]
+
 mod convert;
 mod demo;
 mod failure;

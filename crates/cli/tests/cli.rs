@@ -1,7 +1,7 @@
 //! Whole CLI runs: the commands a user types, their output, their errors, and the files they
 //! write checked by independent readers (Python numpy, pickle and mujoco).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use rand::{Rng, SeedableRng};
@@ -168,7 +168,7 @@ fn errors_name_the_file_and_line_and_give_a_hint() {
     assert!(stderr.contains("--body-model"), "{stderr}");
 }
 
-fn python_write_amass(path: &PathBuf) {
+fn python_write_amass(path: &Path) {
     let code = "import numpy as np, sys; np.savez(sys.argv[1], poses=np.zeros((3,165)), trans=np.zeros((3,3)), betas=np.zeros(16), mocap_framerate=120.0)";
     let out = Command::new(understudy_testdata::check_python()).args(["-c", code, s(path)]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

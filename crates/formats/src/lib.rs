@@ -19,6 +19,8 @@
 //! What this crate does not do: forward kinematics of robots (the robot crate derives the body
 //! poses the npz writer stores) and anything with the network.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used))]
+
 pub mod any;
 pub mod atomic;
 pub mod bvh;

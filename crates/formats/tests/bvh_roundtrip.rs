@@ -39,7 +39,10 @@ fn random_bvh(parents: &[usize], offsets: &[[f64; 3]], orders: &[usize], frames:
     out
 }
 
-fn skeleton_strategy() -> impl Strategy<Value = (Vec<usize>, Vec<[f64; 3]>, Vec<usize>, Vec<Vec<f64>>)> {
+/// Parents, offsets, rotation-order indices and channel values per frame.
+type RandomClip = (Vec<usize>, Vec<[f64; 3]>, Vec<usize>, Vec<Vec<f64>>);
+
+fn skeleton_strategy() -> impl Strategy<Value = RandomClip> {
     (2usize..7, 1usize..5).prop_flat_map(|(joints, frames)| {
         let parents = (0..joints).map(|i| if i == 0 { Just(0).boxed() } else { (0..i).boxed() }).collect::<Vec<_>>();
         let offsets = proptest::collection::vec(proptest::array::uniform3(-30.0..30.0f64), joints);

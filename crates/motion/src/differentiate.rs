@@ -10,7 +10,7 @@ use crate::{Quat, Vec3};
 
 /// Derivative of a frame-major array holding `per_frame` scalars per frame.
 pub fn central_differences(values: &[f64], per_frame: usize, dt_secs: f64) -> Vec<f64> {
-    let frames = if per_frame == 0 { 0 } else { values.len() / per_frame };
+    let frames = values.len().checked_div(per_frame).unwrap_or(0);
     let mut out = vec![0.0; values.len()];
     if frames < 2 {
         return out;
@@ -31,7 +31,7 @@ pub fn central_differences(values: &[f64], per_frame: usize, dt_secs: f64) -> Ve
 
 /// World-frame angular velocity of each of `per_frame` rotations over time, rad/s.
 pub fn angular_velocities(rotations: &[Quat], per_frame: usize, dt_secs: f64) -> Vec<Vec3> {
-    let frames = if per_frame == 0 { 0 } else { rotations.len() / per_frame };
+    let frames = rotations.len().checked_div(per_frame).unwrap_or(0);
     let mut out = vec![Vec3::zeros(); rotations.len()];
     if frames < 2 {
         return out;

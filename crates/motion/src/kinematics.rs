@@ -24,7 +24,7 @@ pub struct BodyKinematics {
 
 impl BodyKinematics {
     pub fn frames(&self) -> usize {
-        if self.body_names.is_empty() { 0 } else { self.body_pos.len() / self.body_names.len() }
+        self.body_pos.len().checked_div(self.body_names.len()).unwrap_or(0)
     }
 
     pub fn body_count(&self) -> usize {

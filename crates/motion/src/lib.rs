@@ -14,6 +14,8 @@
 //! convention explicit. Every file format converts to and from this at its own boundary; no other
 //! code reorders quaternion components. This crate knows nothing of files or simulators.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used))]
+
 mod differentiate;
 mod error;
 mod fps;

@@ -14,6 +14,8 @@
 //! What this crate does *not* do: step dynamics for learning (the tracking environment owns that),
 //! or read motion files (the formats crate).
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used))]
+
 mod config;
 mod error;
 mod kinematics;
