@@ -30,6 +30,7 @@ pub fn read(path: &Path, args: &ReadArgs) -> Result<Input, Failure> {
         BvhUnits::Auto => Units::Auto,
         BvhUnits::Cm => Units::Centimetres,
         BvhUnits::M => Units::Metres,
+        BvhUnits::Cmu => Units::Scale(understudy_formats::bvh::CMU_ASF_METRES_PER_UNIT),
     };
     let context = ReadContext {
         joints: robot.as_ref().map_or(&no_names[..], |r| &r.joint_names()[..]),

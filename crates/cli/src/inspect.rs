@@ -26,7 +26,41 @@ struct Report {
     /// Robot: lowest and highest root height over the clip, metres.
     #[serde(skip_serializing_if = "Option::is_none")]
     root_height_range_m: Option<[f64; 2]>,
+    /// Robot: joints that leave their range, with the number of frames and the worst excess (rad).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    limit_violations: Vec<LimitViolation>,
     warnings: Vec<String>,
+}
+
+#[derive(Serialize)]
+struct LimitViolation {
+    joint: String,
+    frames: usize,
+    worst_excess_rad: f64,
+}
+
+/// Joints of `motion` outside their range on `robot`, in joint order.
+fn limit_violations(robot: &understudy_robot::Robot, motion: &understudy_motion::RobotMotion) -> Vec<LimitViolation> {
+    robot
+        .joints()
+        .iter()
+        .enumerate()
+        .filter_map(|(j, joint)| {
+            let [lo, hi] = joint.range_rad;
+            let excess: Vec<f64> = (0..motion.frames())
+                .map(|t| {
+                    let q = motion.joint_pos_at(t)[j];
+                    (lo - q).max(q - hi)
+                })
+                .filter(|e| *e > 0.0)
+                .collect();
+            (!excess.is_empty()).then(|| LimitViolation {
+                joint: joint.name.clone(),
+                frames: excess.len(),
+                worst_excess_rad: excess.iter().copied().fold(0.0, f64::max),
+            })
+        })
+        .collect()
 }
 
 pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
@@ -43,6 +77,7 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
         robot: None,
         height_m: None,
         root_height_range_m: None,
+        limit_violations: Vec::new(),
         warnings: loaded.warnings.clone(),
     };
     match &loaded.motion {
@@ -61,6 +96,9 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
                 .iter()
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
             report.root_height_range_m = Some([lo, hi]);
+            if let Some(robot) = &input.robot {
+                report.limit_violations = limit_violations(robot, motion);
+            }
         }
     }
     if json {
@@ -84,6 +122,12 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
     }
     if let Some([lo, hi]) = report.root_height_range_m {
         println!("  root z    {lo:.3} … {hi:.3} m");
+    }
+    for v in &report.limit_violations {
+        println!(
+            "  limit     {} outside its range in {} frames (by up to {:.3} rad)",
+            v.joint, v.frames, v.worst_excess_rad
+        );
     }
     for warning in &report.warnings {
         println!("  warning: {warning}");

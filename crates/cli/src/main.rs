@@ -107,9 +107,12 @@ struct ReadArgs {
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum BvhUnits {
+    /// Decide from the skeleton's rest height.
     Auto,
     Cm,
     M,
+    /// CMU ASF units (1 inch / 0.45).
+    Cmu,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

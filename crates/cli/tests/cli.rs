@@ -138,6 +138,26 @@ fn gmr_pickles_interoperate_with_python() {
 }
 
 #[test]
+fn inspect_reports_joints_outside_their_range() {
+    let dir = understudy_testdata::scratch_dir("cli_limits");
+    let csv = dir.join("bent.csv");
+    // Frame 1 bends the left knee (joint 3, range −0.087…2.88) backwards to −0.3 rad.
+    let mut rows = Vec::new();
+    for knee in [0.5, -0.3, -0.2] {
+        let mut row = vec!["0".to_owned(), "0".into(), "0.75".into(), "0".into(), "0".into(), "0".into(), "1".into()];
+        row.extend((0..29).map(|j| if j == 3 { format!("{knee}") } else { "0".to_owned() }));
+        rows.push(row.join(","));
+    }
+    std::fs::write(&csv, rows.join("\n")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&csv), "--json"])).unwrap();
+    let violations = json["limit_violations"].as_array().unwrap();
+    assert_eq!(violations.len(), 1, "{json}");
+    assert_eq!(violations[0]["joint"], "left_knee_joint");
+    assert_eq!(violations[0]["frames"], 2);
+    assert!((violations[0]["worst_excess_rad"].as_f64().unwrap() - 0.212733).abs() < 1e-9);
+}
+
+#[test]
 fn an_npz_in_another_body_order_is_refused() {
     let dir = understudy_testdata::scratch_dir("cli_npz_order");
     let (csv, npz, isaac) = (dir.join("in.csv"), dir.join("ours.npz"), dir.join("isaac.npz"));

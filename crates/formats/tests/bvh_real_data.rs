@@ -25,6 +25,12 @@ fn every_shared_clip_loads_in_metres_z_up() {
     assert!(files.len() >= 25, "expected the whole shared mocap set, found {}", files.len());
     for path in files {
         let clip = read_bvh(&path, BvhOptions::default()).unwrap_or_else(|e| panic!("{e}\nhint: {}", e.hint));
+        assert!(
+            !clip.warnings.iter().any(|w| w.contains("assuming cm")),
+            "{}: units not detected: {:?}",
+            name(&path),
+            clip.warnings
+        );
         let motion = &clip.motion;
         let bones = motion.bone_lengths(0);
         let joints = motion.skeleton().joints();
@@ -89,6 +95,11 @@ fn units_are_detected_per_file() {
     let centimetres = read_bvh(&data.join("mocap/lafan1/walk4_subject1.bvh"), BvhOptions::default()).unwrap();
     assert_eq!(centimetres.metres_per_unit, 0.01);
     assert_eq!(centimetres.motion.fps().get(), 30.0);
+    // LAFAN1's rest pose has its bones along x: the height comes from the posed clip.
+    let fall = read_bvh(&data.join("mocap/lafan1/fallAndGetUp1_subject1.bvh"), BvhOptions::default()).unwrap();
+    assert_eq!(fall.metres_per_unit, 0.01);
+    let cmu = read_bvh(&data.join("mocap/cmu/01_01.bvh"), BvhOptions::default()).unwrap();
+    assert_eq!(cmu.metres_per_unit, understudy_formats::bvh::CMU_ASF_METRES_PER_UNIT);
 }
 
 #[test]

@@ -84,7 +84,9 @@ fn main() {
         black_box(derive_again.derive(&clip).expect("derive"));
     });
     println!("\n{:<28} {:>12} {:>10}", "G1, one core", "frames/s", "× floor");
-    for (name, secs) in [("raw mj_kinematics (floor)", floor), ("Kinematics::forward", forward), ("Kinematics::derive", derive)] {
+    for (name, secs) in
+        [("raw mj_kinematics (floor)", floor), ("Kinematics::forward", forward), ("Kinematics::derive", derive)]
+    {
         println!("{name:<28} {:>12.0} {:>10.2}", 1.0 / secs, secs / floor);
     }
 }

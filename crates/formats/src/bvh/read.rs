@@ -144,23 +144,6 @@ pub fn parse_bvh(text: &str, path: &Path, options: BvhOptions) -> Result<BvhClip
         )
     })?;
 
-    let metres_per_unit = match options.units {
-        Units::Metres => 1.0,
-        Units::Centimetres => 0.01,
-        Units::Scale(s) => s,
-        Units::Auto => {
-            let height = rest_height(&joints, options.up);
-            match AUTO_UNIT_CANDIDATES.iter().find(|(_, scale)| PLAUSIBLE_HEIGHT_M.contains(&(height * scale))) {
-                Some((_, scale)) => *scale,
-                None => {
-                    warnings.push(format!(
-                        "rest skeleton is {height:.3} units tall, no known unit makes that a person; assuming cm (pass the units to override)"
-                    ));
-                    0.01
-                }
-            }
-        }
-    };
     let mut orders: Vec<String> = Vec::new();
     for joint in &joints {
         let order: String = joint
@@ -176,6 +159,17 @@ pub fn parse_bvh(text: &str, path: &Path, options: BvhOptions) -> Result<BvhClip
         }
     }
 
+    // Forward kinematics in file units (positions scale linearly), then the unit is chosen.
+    let (mut positions, orientations) = forward_kinematics(&joints, &rows, channel_count, options.up);
+    let metres_per_unit = match options.units {
+        Units::Metres => 1.0,
+        Units::Centimetres => 0.01,
+        Units::Scale(s) => s,
+        Units::Auto => auto_units(&joints, &positions, options.up, &mut warnings),
+    };
+    for p in &mut positions {
+        *p *= metres_per_unit;
+    }
     for joint in &joints {
         let is_bone = joint.parent.is_some_and(|p| joints[p].parent.is_some());
         let length_m = joint.offset.norm() * metres_per_unit;
@@ -185,7 +179,20 @@ pub fn parse_bvh(text: &str, path: &Path, options: BvhOptions) -> Result<BvhClip
                 .push(format!("{kind} {} is {length_m:.2} m from its parent, longer than any human bone", joint.name));
         }
     }
-    let motion = forward_kinematics(&joints, &rows, channel_count, fps, metres_per_unit, options.up, path)?;
+    let skeleton = Skeleton::new(
+        joints
+            .iter()
+            .map(|j| SkeletonJoint {
+                name: j.name.clone(),
+                parent: j.parent,
+                rest_offset: j.offset * metres_per_unit,
+                is_end_site: j.is_end_site,
+            })
+            .collect(),
+    )
+    .map_err(|e| FormatError::new(path, None, e.to_string(), "joint names in a BVH must be unique"))?;
+    let motion = HumanMotion::new(skeleton, fps, positions, orientations, None)
+        .map_err(|e| FormatError::new(path, None, e.to_string(), "the file's values are not usable"))?;
     Ok(BvhClip { motion, declared_frames, metres_per_unit, rotation_orders: orders, warnings })
 }
 
@@ -399,6 +406,33 @@ fn parse_motion<'a>(
     Ok((declared, frame_time, values))
 }
 
+/// Picks metres per file unit: the first of [`AUTO_UNIT_CANDIDATES`] that makes the person a
+/// plausible height, judged first by the tallest the posed skeleton gets over the clip (robust to
+/// rest poses with bones along x, as in LAFAN1), then by the rest skeleton's height (for clips
+/// that never stand up).
+fn auto_units(joints: &[DeclaredJoint], positions: &[Vec3], up: UpAxis, warnings: &mut Vec<String>) -> f64 {
+    let n = joints.len();
+    let frames = positions.len() / n.max(1);
+    let mut tallest: f64 = 0.0;
+    for t in 0..frames {
+        let heights = (0..n).filter(|&j| !joints[j].is_end_site).map(|j| positions[t * n + j].z);
+        let (lo, hi) = heights.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), z| (lo.min(z), hi.max(z)));
+        tallest = tallest.max(hi - lo);
+    }
+    let rest = rest_height(joints, up);
+    for height in [tallest, rest] {
+        if let Some((_, scale)) =
+            AUTO_UNIT_CANDIDATES.iter().find(|(_, scale)| PLAUSIBLE_HEIGHT_M.contains(&(height * scale)))
+        {
+            return *scale;
+        }
+    }
+    warnings.push(format!(
+        "the person is {tallest:.3} units tall at most; no known unit makes that a plausible height; assuming cm (pass the units to override)"
+    ));
+    0.01
+}
+
 /// Height of the rest skeleton along the up axis, in file units.
 fn rest_height(joints: &[DeclaredJoint], up: UpAxis) -> f64 {
     let axis = match up {
@@ -413,21 +447,18 @@ fn rest_height(joints: &[DeclaredJoint], up: UpAxis) -> f64 {
     hi - lo
 }
 
+/// Global joint positions (file units, Z-up world axes) and orientations of every frame.
 fn forward_kinematics(
     joints: &[DeclaredJoint],
     rows: &[f64],
     channel_count: usize,
-    fps: Fps,
-    metres_per_unit: f64,
     up: UpAxis,
-    path: &Path,
-) -> Result<HumanMotion> {
+) -> (Vec<Vec3>, Vec<Quat>) {
     let frames = rows.len() / channel_count.max(1);
     let world_from_file = match up {
         UpAxis::Y => z_up_from_y_up(),
         UpAxis::Z => Quat::identity(),
     };
-    let to_world = |v: &Vec3| world_from_file * (v * metres_per_unit);
     let orders: Vec<Option<RotationOrder>> = joints
         .iter()
         .map(|j| {
@@ -440,7 +471,7 @@ fn forward_kinematics(
     let n = joints.len();
     let mut positions = Vec::with_capacity(frames * n);
     let mut orientations = Vec::with_capacity(frames * n);
-    // Global pose in file axes and units, reused per frame.
+    // Global pose in file axes, reused per frame.
     let mut file_pos = vec![Vec3::zeros(); n];
     let mut file_rot = vec![Quat::identity(); n];
     for frame in 0..frames {
@@ -471,21 +502,8 @@ fn forward_kinematics(
                 }
             }
         }
-        positions.extend(file_pos.iter().map(to_world));
+        positions.extend(file_pos.iter().map(|p| world_from_file * p));
         orientations.extend(file_rot.iter().map(|q| world_from_file * q));
     }
-    let skeleton = Skeleton::new(
-        joints
-            .iter()
-            .map(|j| SkeletonJoint {
-                name: j.name.clone(),
-                parent: j.parent,
-                rest_offset: j.offset * metres_per_unit,
-                is_end_site: j.is_end_site,
-            })
-            .collect(),
-    )
-    .map_err(|e| FormatError::new(path, None, e.to_string(), "joint names in a BVH must be unique"))?;
-    HumanMotion::new(skeleton, fps, positions, orientations, None)
-        .map_err(|e| FormatError::new(path, None, e.to_string(), "the file's values are not usable"))
+    (positions, orientations)
 }
