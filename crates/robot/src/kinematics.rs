@@ -68,6 +68,24 @@ impl<'r> Kinematics<'r> {
         self.data.jac_body(true, true, body + 1)
     }
 
+    /// [`Self::body_jacobian`] into caller buffers of `3 · nv` each (no allocation).
+    pub fn body_jacobian_into(&self, body: usize, jacp: &mut [f64], jacr: &mut [f64]) {
+        let nv = self.robot.nv();
+        assert!(jacp.len() == 3 * nv && jacr.len() == 3 * nv, "Jacobian buffers must hold 3·nv values");
+        assert!(body < self.robot.body_names().len(), "body index out of range");
+        // SAFETY: model and data are valid and belong together; both buffers hold 3·nv values as
+        // mj_jacBody requires; the body id is in range (checked above).
+        unsafe {
+            mujoco_rs::mujoco_c::mj_jacBody(
+                self.robot.model().ffi(),
+                self.data.ffi(),
+                jacp.as_mut_ptr(),
+                jacr.as_mut_ptr(),
+                (body + 1) as i32,
+            );
+        }
+    }
+
     /// Joint velocities, body poses and body velocities of every frame of `motion`.
     ///
     /// Root and joint velocities follow the finite-difference rules of

@@ -1,0 +1,262 @@
+//! Damped differential inverse kinematics with hard joint position and velocity limits.
+//!
+//! One iteration linearises every body target around the current configuration `q`:
+//! position error `e_p = p* − p(q)`, orientation error `e_r = log(R* · R(q)ᵀ)` (world frame), and
+//! solves for the velocity-space step `Δv` (MuJoCo's `nv` layout)
+//!
+//! ```text
+//! min Σ_b w_p,b ‖J_p,b Δv − e_p,b‖² + w_r,b ‖J_r,b Δv − e_r,b‖² + λ ‖Δv‖²    s.t.  l ≤ Δv ≤ u
+//! ```
+//!
+//! as a box QP (`H = 2(Σ w JᵀJ + λI)`, `g = −2 Σ w Jᵀe`), then integrates `q ← q ⊕ Δv`. The bounds
+//! of joint `i` keep both its range and its speed (see the crate docs); the floating base is free.
+//! Iterations stop when the weighted squared error falls by less than
+//! [`IkConfig::min_relative_improvement`] or after [`IkConfig::max_iterations`].
+
+use nalgebra::{DMatrix, DVector};
+use serde::Deserialize;
+use understudy_motion::{Quat, Vec3};
+use understudy_robot::{Kinematics, Robot};
+
+use crate::box_qp::BoxQp;
+
+/// Free variables get these bounds (the floating base has no limits).
+const UNBOUNDED: f64 = 1e9;
+/// Step halvings tried before an iteration gives up. Halving keeps the step inside the box, which
+/// contains the zero step.
+const LINE_SEARCH_HALVINGS: usize = 6;
+
+/// IK settings, as data (`[ik]` in a retarget mapping file).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IkConfig {
+    /// Levenberg–Marquardt damping λ on ‖Δv‖² (GMR/mink: 0.5 with its task scaling; ours is per
+    /// unit weight).
+    #[serde(default = "IkConfig::default_damping")]
+    pub damping: f64,
+    /// Guard on the iterations per solve (GMR: 10 extra beyond the first).
+    #[serde(default = "IkConfig::default_max_iterations")]
+    pub max_iterations: usize,
+    /// Stop when an iteration lowers the weighted squared error by less than this fraction.
+    #[serde(default = "IkConfig::default_min_relative_improvement")]
+    pub min_relative_improvement: f64,
+    /// Fraction of each motor's velocity limit the motion may use (1.0 = the full limit).
+    #[serde(default = "IkConfig::default_velocity_limit_fraction")]
+    pub velocity_limit_fraction: f64,
+}
+
+impl IkConfig {
+    fn default_damping() -> f64 {
+        1e-4
+    }
+    fn default_max_iterations() -> usize {
+        12
+    }
+    fn default_min_relative_improvement() -> f64 {
+        1e-3
+    }
+    fn default_velocity_limit_fraction() -> f64 {
+        1.0
+    }
+}
+
+impl Default for IkConfig {
+    fn default() -> Self {
+        Self {
+            damping: Self::default_damping(),
+            max_iterations: Self::default_max_iterations(),
+            min_relative_improvement: Self::default_min_relative_improvement(),
+            velocity_limit_fraction: Self::default_velocity_limit_fraction(),
+        }
+    }
+}
+
+/// Where one robot body should be; a weight of 0 (or `None`) leaves that part free.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyTarget {
+    /// Index into [`Robot::body_names`].
+    pub body: usize,
+    pub position: Option<(Vec3, f64)>,
+    pub orientation: Option<(Quat, f64)>,
+}
+
+/// How a solve went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkReport {
+    pub iterations: usize,
+    /// Weighted squared error before and after.
+    pub initial_cost: f64,
+    pub final_cost: f64,
+}
+
+/// Reusable IK workspace for one robot.
+pub struct IkSolver<'r> {
+    robot: &'r Robot,
+    kinematics: Kinematics<'r>,
+    pub config: IkConfig,
+    qp: BoxQp,
+    h: DMatrix<f64>,
+    g: DVector<f64>,
+    step: DVector<f64>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    jacp: Vec<f64>,
+    jacr: Vec<f64>,
+    candidate: Vec<f64>,
+}
+
+impl<'r> IkSolver<'r> {
+    pub fn new(robot: &'r Robot, config: IkConfig) -> Self {
+        let nv = robot.nv();
+        Self {
+            robot,
+            kinematics: Kinematics::new(robot),
+            config,
+            qp: BoxQp::new(nv),
+            h: DMatrix::zeros(nv, nv),
+            g: DVector::zeros(nv),
+            step: DVector::zeros(nv),
+            lower: vec![-UNBOUNDED; nv],
+            upper: vec![UNBOUNDED; nv],
+            jacp: vec![0.0; 3 * nv],
+            jacr: vec![0.0; 3 * nv],
+            candidate: vec![0.0; robot.nq()],
+        }
+    }
+
+    /// Moves `qpos` (MuJoCo layout) toward the targets. `previous` is the last frame's solution and
+    /// `dt_secs` the time since it, for the velocity limits; pass `None` for a first frame (position
+    /// limits only).
+    pub fn solve(&mut self, qpos: &mut [f64], previous: Option<(&[f64], f64)>, targets: &[BodyTarget]) -> IkReport {
+        // Start inside the feasible set, so the zero step is feasible.
+        self.window(qpos, previous);
+        for joint in self.robot.joints() {
+            qpos[joint.qpos_index] += 0.0_f64.clamp(self.lower[joint.dof_index], self.upper[joint.dof_index]);
+        }
+        self.kinematics.set_qpos(qpos);
+        self.kinematics.forward();
+        let initial_cost = self.cost(targets);
+        let mut cost = initial_cost;
+        let mut iterations = 0;
+        let model = self.robot.model();
+        while iterations < self.config.max_iterations {
+            iterations += 1;
+            self.assemble(targets);
+            self.window(qpos, previous);
+            self.step.fill(0.0);
+            if self.qp.solve(&self.h, &self.g, &self.lower, &self.upper, &mut self.step).is_none() {
+                break;
+            }
+            // Backtracking: the linearisation can overshoot on large rotations.
+            let mut scale = 1.0;
+            let mut accepted = None;
+            for _ in 0..LINE_SEARCH_HALVINGS {
+                self.candidate.copy_from_slice(qpos);
+                model.integrate_pos(&mut self.candidate, self.step.as_slice(), scale);
+                self.kinematics.set_qpos(&self.candidate);
+                self.kinematics.forward();
+                let new_cost = self.cost(targets);
+                if new_cost < cost {
+                    accepted = Some(new_cost);
+                    break;
+                }
+                scale *= 0.5;
+            }
+            let Some(new_cost) = accepted else {
+                self.kinematics.set_qpos(qpos);
+                self.kinematics.forward();
+                break;
+            };
+            qpos.copy_from_slice(&self.candidate);
+            let improvement = (cost - new_cost) / cost.max(f64::MIN_POSITIVE);
+            cost = new_cost;
+            if improvement < self.config.min_relative_improvement {
+                break;
+            }
+        }
+        IkReport { iterations, initial_cost, final_cost: cost }
+    }
+
+    /// Fills the step bounds for the current `qpos`.
+    fn window(&mut self, qpos: &[f64], previous: Option<(&[f64], f64)>) {
+        for joint in self.robot.joints() {
+            let q = qpos[joint.qpos_index];
+            let (mut lo, mut hi) = (joint.range_rad[0] - q, joint.range_rad[1] - q);
+            if let Some((prev, dt)) = previous {
+                let reach = joint.velocity_limit_rad_per_sec * self.config.velocity_limit_fraction * dt;
+                let p = prev[joint.qpos_index];
+                lo = lo.max(p - reach - q);
+                hi = hi.min(p + reach - q);
+            }
+            // If q sits outside the window (it is clamped first), keep the bounds ordered.
+            if lo > hi {
+                let mid = 0.5 * (lo + hi);
+                lo = mid;
+                hi = mid;
+            }
+            self.lower[joint.dof_index] = lo;
+            self.upper[joint.dof_index] = hi;
+        }
+    }
+
+    fn cost(&self, targets: &[BodyTarget]) -> f64 {
+        targets
+            .iter()
+            .map(|t| {
+                let mut c = 0.0;
+                if let Some((p, w)) = t.position {
+                    c += w * (p - self.kinematics.body_pos(t.body)).norm_squared();
+                }
+                if let Some((q, w)) = t.orientation {
+                    c += w * (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis().norm_squared();
+                }
+                c
+            })
+            .sum()
+    }
+
+    /// `H = 2(Σ w JᵀJ + λI)`, `g = −2 Σ w Jᵀe` at the current configuration.
+    fn assemble(&mut self, targets: &[BodyTarget]) {
+        let nv = self.robot.nv();
+        self.h.fill(0.0);
+        self.g.fill(0.0);
+        for t in targets {
+            let wp = t.position.map_or(0.0, |(_, w)| w);
+            let wr = t.orientation.map_or(0.0, |(_, w)| w);
+            if wp == 0.0 && wr == 0.0 {
+                continue;
+            }
+            self.kinematics.body_jacobian_into(t.body, &mut self.jacp, &mut self.jacr);
+            let mut rows: Vec<(f64, &[f64], f64)> = Vec::with_capacity(6);
+            let e_p = t.position.map(|(p, _)| p - self.kinematics.body_pos(t.body));
+            let e_r = t.orientation.map(|(q, _)| (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis());
+            if let Some(e) = e_p {
+                for k in 0..3 {
+                    rows.push((wp, &self.jacp[k * nv..(k + 1) * nv], e[k]));
+                }
+            }
+            if let Some(e) = e_r {
+                for k in 0..3 {
+                    rows.push((wr, &self.jacr[k * nv..(k + 1) * nv], e[k]));
+                }
+            }
+            for (w, row, e) in rows {
+                let nonzero: Vec<usize> = (0..nv).filter(|&i| row[i] != 0.0).collect();
+                for &i in &nonzero {
+                    let wi = 2.0 * w * row[i];
+                    self.g[i] -= wi * e;
+                    for &j in &nonzero {
+                        self.h[(i, j)] += wi * row[j];
+                    }
+                }
+            }
+        }
+        for i in 0..nv {
+            self.h[(i, i)] += 2.0 * self.config.damping;
+        }
+    }
+
+    pub fn kinematics(&self) -> &Kinematics<'r> {
+        &self.kinematics
+    }
+}

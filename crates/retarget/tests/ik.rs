@@ -1,0 +1,144 @@
+//! The IK recovers the robot's own configurations from its own forward kinematics, and never
+//! leaves the joint position or velocity limits, whatever the targets.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use understudy_motion::{Quat, Vec3};
+use understudy_retarget::{BodyTarget, IkConfig, IkSolver};
+use understudy_robot::{Kinematics, Robot};
+
+fn g1() -> Robot {
+    Robot::from_name("g1").unwrap_or_else(|e| panic!("{e}\nhint: {}", e.hint()))
+}
+
+/// Joints drawn within the middle 80 % of their ranges around the default pose.
+fn random_joints(robot: &Robot, rng: &mut ChaCha8Rng, spread: f64) -> Vec<f64> {
+    robot
+        .joints()
+        .iter()
+        .map(|j| {
+            let [lo, hi] = j.range_rad;
+            let margin = 0.1 * (hi - lo);
+            (j.default_rad + rng.gen_range(-spread..spread)).clamp(lo + margin, hi - margin)
+        })
+        .collect()
+}
+
+/// Every body's pose under `joints`, as weight-1 targets.
+fn fk_targets(robot: &Robot, root: Vec3, quat: Quat, joints: &[f64]) -> Vec<BodyTarget> {
+    let mut kin = Kinematics::new(robot);
+    kin.set_configuration(&root, &quat, joints);
+    kin.forward();
+    (0..robot.body_names().len())
+        .map(|b| BodyTarget {
+            body: b,
+            position: Some((kin.body_pos(b), 1.0)),
+            orientation: Some((kin.body_quat(b), 1.0)),
+        })
+        .collect()
+}
+
+fn qpos_of(robot: &Robot, root: Vec3, quat: Quat, joints: &[f64]) -> Vec<f64> {
+    let mut kin = Kinematics::new(robot);
+    kin.set_configuration(&root, &quat, joints);
+    kin.qpos().to_vec()
+}
+
+#[test]
+fn recovers_random_configurations_from_their_own_fk() {
+    let robot = g1();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let config = IkConfig { max_iterations: 50, min_relative_improvement: 1e-9, ..IkConfig::default() };
+    let mut solver = IkSolver::new(&robot, config);
+    for case in 0..20 {
+        let truth = random_joints(&robot, &mut rng, 0.6);
+        let root = Vec3::new(rng.gen_range(-0.5..0.5), rng.gen_range(-0.5..0.5), 0.75);
+        let quat =
+            Quat::from_euler_angles(rng.gen_range(-0.3..0.3), rng.gen_range(-0.3..0.3), rng.gen_range(-3.0..3.0));
+        let targets = fk_targets(&robot, root, quat, &truth);
+        // A retarget starts each clip from the default pose with the root on the pelvis target.
+        let mut qpos = qpos_of(&robot, root, quat, &robot.default_joint_pos());
+        solver.solve(&mut qpos, None, &targets);
+        let worst = robot.joints().iter().zip(&truth).map(|(j, t)| (qpos[j.qpos_index] - t).abs()).fold(0.0, f64::max);
+        let (name, _) = robot
+            .joints()
+            .iter()
+            .zip(&truth)
+            .map(|(j, t)| (&j.name, (qpos[j.qpos_index] - t).abs()))
+            .fold((&robot.joints()[0].name, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        assert!(worst < 1e-3, "case {case}: joint error {worst} rad at {name}");
+    }
+}
+
+#[test]
+fn warm_started_tracking_of_a_smooth_trajectory_is_exact() {
+    let robot = g1();
+    let mut solver = IkSolver::new(&robot, IkConfig::default());
+    let dt = 1.0 / 30.0;
+    let default = robot.default_joint_pos();
+    let pose_at = |t: f64| -> Vec<f64> {
+        let swing = |j: usize| 0.3 * (1.5 * t + j as f64).sin() * (t / 2.0).min(1.0);
+        let within =
+            |j: usize, q: f64| q.clamp(robot.joints()[j].range_rad[0] + 0.01, robot.joints()[j].range_rad[1] - 0.01);
+        default.iter().enumerate().map(|(j, d)| within(j, d + swing(j))).collect()
+    };
+    let mut qpos = qpos_of(&robot, robot.default_root_pos(), robot.default_root_quat(), &default);
+    let mut previous = qpos.clone();
+    let mut worst = 0.0_f64;
+    for frame in 0..90 {
+        let t = frame as f64 * dt;
+        let truth = pose_at(t);
+        let root = Vec3::new(0.3 * t, 0.0, 0.75);
+        let targets = fk_targets(&robot, root, Quat::from_euler_angles(0.0, 0.0, 0.2 * t), &truth);
+        solver.solve(&mut qpos, (frame > 0).then_some((&previous[..], dt)), &targets);
+        for (j, truth) in robot.joints().iter().zip(&truth) {
+            worst = worst.max((qpos[j.qpos_index] - truth).abs());
+        }
+        previous.copy_from_slice(&qpos);
+    }
+    assert!(worst < 1e-3, "tracking error {worst} rad");
+}
+
+#[test]
+fn limits_hold_for_unreachable_and_jumping_targets() {
+    let robot = g1();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut solver = IkSolver::new(&robot, IkConfig::default());
+    let dt = 1.0 / 30.0;
+    let mut qpos = qpos_of(&robot, robot.default_root_pos(), robot.default_root_quat(), &robot.default_joint_pos());
+    let mut previous = qpos.clone();
+    for frame in 0..40 {
+        // Targets far beyond reach that jump every frame: the solver must saturate, not violate.
+        let targets: Vec<BodyTarget> = (0..robot.body_names().len())
+            .map(|b| BodyTarget {
+                body: b,
+                position: Some((
+                    Vec3::new(rng.gen_range(-3.0..3.0), rng.gen_range(-3.0..3.0), rng.gen_range(-1.0..3.0)),
+                    1.0,
+                )),
+                orientation: Some((
+                    Quat::from_euler_angles(
+                        rng.gen_range(-3.0..3.0),
+                        rng.gen_range(-1.5..1.5),
+                        rng.gen_range(-3.0..3.0),
+                    ),
+                    1.0,
+                )),
+            })
+            .collect();
+        solver.solve(&mut qpos, (frame > 0).then_some((&previous[..], dt)), &targets);
+        for j in robot.joints() {
+            let q = qpos[j.qpos_index];
+            assert!(q >= j.range_rad[0] - 1e-12 && q <= j.range_rad[1] + 1e-12, "frame {frame}: {} at {q}", j.name);
+            if frame > 0 {
+                let speed = (q - previous[j.qpos_index]).abs() / dt;
+                assert!(
+                    speed <= j.velocity_limit_rad_per_sec * (1.0 + 1e-9),
+                    "frame {frame}: {} at {speed} rad/s",
+                    j.name
+                );
+            }
+        }
+        previous.copy_from_slice(&qpos);
+    }
+}
