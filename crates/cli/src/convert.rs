@@ -11,7 +11,7 @@ use crate::{OutputFormat, ReadArgs, input};
 /// The tracking trainers (BeyondMimic, mjlab) read motion at 50 fps.
 const MJLAB_FPS: f64 = 50.0;
 
-fn format_from_extension(path: &Path) -> Option<OutputFormat> {
+pub fn format_from_extension(path: &Path) -> Option<OutputFormat> {
     match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
         "npz" => Some(OutputFormat::Npz),
         "csv" => Some(OutputFormat::Csv),
@@ -19,6 +19,17 @@ fn format_from_extension(path: &Path) -> Option<OutputFormat> {
         "bvh" => Some(OutputFormat::Bvh),
         e if e == native::NATIVE_EXTENSION => Some(OutputFormat::Native),
         _ => None,
+    }
+}
+
+/// The file extension of a format.
+pub fn extension_of(format: OutputFormat) -> &'static str {
+    match format {
+        OutputFormat::Npz => "npz",
+        OutputFormat::Csv => "csv",
+        OutputFormat::Pkl => "pkl",
+        OutputFormat::Native => native::NATIVE_EXTENSION,
+        OutputFormat::Bvh => "bvh",
     }
 }
 

@@ -39,6 +39,10 @@ struct LimitViolation {
     worst_excess_rad: f64,
 }
 
+/// Excursions smaller than this are float32 storage rounding (the ulp of 3 rad is 2.4e-7), not
+/// violations.
+const LIMIT_TOLERANCE_RAD: f64 = 1e-6;
+
 /// Joints of `motion` outside their range on `robot`, in joint order.
 fn limit_violations(robot: &understudy_robot::Robot, motion: &understudy_motion::RobotMotion) -> Vec<LimitViolation> {
     robot
@@ -52,7 +56,7 @@ fn limit_violations(robot: &understudy_robot::Robot, motion: &understudy_motion:
                     let q = motion.joint_pos_at(t)[j];
                     (lo - q).max(q - hi)
                 })
-                .filter(|e| *e > 0.0)
+                .filter(|e| *e > LIMIT_TOLERANCE_RAD)
                 .collect();
             (!excess.is_empty()).then(|| LimitViolation {
                 joint: joint.name.clone(),

@@ -11,6 +11,7 @@ mod failure;
 mod input;
 mod inspect;
 mod keyframes;
+mod retarget_cmd;
 mod robot_cmd;
 
 use std::path::PathBuf;
@@ -58,6 +59,30 @@ enum Command {
         /// Resample to this frame rate (npz defaults to 50, the trainers' rate).
         #[arg(long)]
         fps: Option<f64>,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Retarget human motion (BVH, AMASS/GVHMR npz, native) onto the robot; folders are processed in
+    /// parallel and a failed clip does not stop the others.
+    Retarget {
+        /// Input files or folders.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Output file (one input) or folder.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Output format (npz is written at 50 fps).
+        #[arg(long, value_enum)]
+        to: Option<OutputFormat>,
+        /// Retarget map: a built-in robot name or a TOML file (default: the robot's).
+        #[arg(long)]
+        map: Option<String>,
+        /// Skeleton preset TOML, instead of detecting the family by joint names.
+        #[arg(long)]
+        preset: Option<PathBuf>,
+        /// Print the quality reports as JSON.
+        #[arg(long)]
+        json: bool,
         #[command(flatten)]
         read: ReadArgs,
     },
@@ -141,6 +166,17 @@ fn main() -> ExitCode {
         Command::Robot { command: RobotCommand::Mjcf { robot, output } } => robot_cmd::mjcf(&robot, &output),
         Command::Inspect { file, read, json } => inspect::run(&file, &read, json),
         Command::Convert { input, output, to, fps, read } => convert::run(&input, &output, to, fps, &read),
+        Command::Retarget { inputs, output, to, map, preset, json, read } => {
+            retarget_cmd::run(retarget_cmd::RetargetArgs {
+                inputs: &inputs,
+                output: &output,
+                to,
+                map: map.as_deref(),
+                preset: preset.as_deref(),
+                json,
+                read: &read,
+            })
+        }
         Command::Demo { output } => demo::run(&output),
     };
     match outcome {

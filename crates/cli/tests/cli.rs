@@ -222,3 +222,31 @@ fn the_demo_writes_every_format() {
     let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&dir.join("wave.npz")), "--json"])).unwrap();
     assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
 }
+
+#[test]
+fn retarget_a_folder_reports_failures_and_writes_the_rest() {
+    let dir = understudy_testdata::scratch_dir("cli_retarget_folder");
+    let inputs = dir.join("in");
+    std::fs::create_dir_all(&inputs).unwrap();
+    for clip in ["mass/walk.bvh", "bandai/dataset-1_byebye_normal_001.bvh"] {
+        let source = understudy_testdata::shared_data().join("mocap").join(clip);
+        std::fs::copy(&source, inputs.join(source.file_name().unwrap())).unwrap();
+    }
+    std::fs::write(inputs.join("broken.bvh"), "HIERARCHY\nROOT Hips\n{\n").unwrap();
+    let out = dir.join("out");
+    let result = understudy(&["retarget", s(&inputs), "-o", s(&out), "--json"]);
+    assert!(!result.status.success(), "a failed clip must fail the command");
+    let json: serde_json::Value = serde_json::from_slice(&result.stdout).unwrap();
+    let clips = json.as_array().unwrap();
+    assert_eq!(clips.len(), 3);
+    let broken = clips.iter().find(|c| c["input"].as_str().unwrap().ends_with("broken.bvh")).unwrap();
+    assert!(broken["error"].as_str().unwrap().contains("broken.bvh, line 3"), "{broken}");
+    for name in ["walk.npz", "dataset-1_byebye_normal_001.npz"] {
+        let written: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&out.join(name)), "--json"])).unwrap();
+        assert_eq!(written["fps"], 50.0);
+        assert!(written.get("limit_violations").is_none(), "{written}");
+    }
+    let walk = clips.iter().find(|c| c["input"].as_str().unwrap().ends_with("walk.bvh")).unwrap();
+    assert_eq!(walk["report"]["preset"], "motionbuilder");
+    assert!(walk["report"]["max_speed_to_limit"].as_f64().unwrap() <= 1.0 + 1e-9);
+}

@@ -26,6 +26,7 @@ fn main() {
             (0..bodies)
                 .map(|b| BodyTarget {
                     body: b,
+                    point_in_body: Vec3::zeros(),
                     position: Some((kin.body_pos(b), 1.0)),
                     orientation: Some((kin.body_quat(b), 1.0)),
                 })

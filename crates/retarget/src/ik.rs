@@ -76,8 +76,17 @@ impl Default for IkConfig {
 pub struct BodyTarget {
     /// Index into [`Robot::body_names`].
     pub body: usize,
+    /// The point of the body the position target is for, in the body frame (zero: its origin).
+    pub point_in_body: Vec3,
     pub position: Option<(Vec3, f64)>,
     pub orientation: Option<(Quat, f64)>,
+}
+
+impl BodyTarget {
+    /// A target on the body's origin.
+    pub fn at_origin(body: usize, position: Option<(Vec3, f64)>, orientation: Option<(Quat, f64)>) -> Self {
+        Self { body, point_in_body: Vec3::zeros(), position, orientation }
+    }
 }
 
 /// How a solve went.
@@ -205,7 +214,7 @@ impl<'r> IkSolver<'r> {
             .map(|t| {
                 let mut c = 0.0;
                 if let Some((p, w)) = t.position {
-                    c += w * (p - self.kinematics.body_pos(t.body)).norm_squared();
+                    c += w * (p - self.point(t)).norm_squared();
                 }
                 if let Some((q, w)) = t.orientation {
                     c += w * (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis().norm_squared();
@@ -227,8 +236,12 @@ impl<'r> IkSolver<'r> {
                 continue;
             }
             self.kinematics.body_jacobian_into(t.body, &mut self.jacp, &mut self.jacr);
+            let point = self.point(t);
+            if t.point_in_body != Vec3::zeros() && wp != 0.0 {
+                self.kinematics.point_jacobian_into(t.body, &point, &mut self.jacp);
+            }
             let mut rows: Vec<(f64, &[f64], f64)> = Vec::with_capacity(6);
-            let e_p = t.position.map(|(p, _)| p - self.kinematics.body_pos(t.body));
+            let e_p = t.position.map(|(p, _)| p - point);
             let e_r = t.orientation.map(|(q, _)| (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis());
             if let Some(e) = e_p {
                 for k in 0..3 {
@@ -254,6 +267,11 @@ impl<'r> IkSolver<'r> {
         for i in 0..nv {
             self.h[(i, i)] += 2.0 * self.config.damping;
         }
+    }
+
+    /// World position of a target's point at the current configuration.
+    pub fn point(&self, t: &BodyTarget) -> Vec3 {
+        self.kinematics.body_pos(t.body) + self.kinematics.body_quat(t.body) * t.point_in_body
     }
 
     pub fn kinematics(&self) -> &Kinematics<'r> {

@@ -17,7 +17,11 @@
 
 pub mod box_qp;
 pub mod ik;
+pub mod map;
 pub mod preset;
+pub mod retarget;
 
 pub use ik::{BodyTarget, IkConfig, IkReport, IkSolver};
+pub use map::RetargetMap;
 pub use preset::{KEYPOINTS, SkeletonPreset, detect_preset};
+pub use retarget::{QualityReport, RetargetError, Retargeted, retarget};

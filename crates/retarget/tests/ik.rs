@@ -32,6 +32,7 @@ fn fk_targets(robot: &Robot, root: Vec3, quat: Quat, joints: &[f64]) -> Vec<Body
     (0..robot.body_names().len())
         .map(|b| BodyTarget {
             body: b,
+            point_in_body: Vec3::zeros(),
             position: Some((kin.body_pos(b), 1.0)),
             orientation: Some((kin.body_quat(b), 1.0)),
         })
@@ -112,6 +113,7 @@ fn limits_hold_for_unreachable_and_jumping_targets() {
         let targets: Vec<BodyTarget> = (0..robot.body_names().len())
             .map(|b| BodyTarget {
                 body: b,
+                point_in_body: Vec3::zeros(),
                 position: Some((
                     Vec3::new(rng.gen_range(-3.0..3.0), rng.gen_range(-3.0..3.0), rng.gen_range(-1.0..3.0)),
                     1.0,

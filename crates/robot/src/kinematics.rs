@@ -86,6 +86,59 @@ impl<'r> Kinematics<'r> {
         }
     }
 
+    /// Translational Jacobian (`3 · nv`) of a point fixed to `body`, given in world coordinates.
+    pub fn point_jacobian_into(&self, body: usize, point_in_world: &Vec3, jacp: &mut [f64]) {
+        let nv = self.robot.nv();
+        assert!(jacp.len() == 3 * nv, "Jacobian buffer must hold 3·nv values");
+        assert!(body < self.robot.body_names().len(), "body index out of range");
+        let point = [point_in_world.x, point_in_world.y, point_in_world.z];
+        // SAFETY: as in `body_jacobian_into`; a null rotational buffer tells MuJoCo to skip it.
+        unsafe {
+            mujoco_rs::mujoco_c::mj_jac(
+                self.robot.model().ffi(),
+                self.data.ffi(),
+                jacp.as_mut_ptr(),
+                std::ptr::null_mut(),
+                &point,
+                (body + 1) as i32,
+            );
+        }
+    }
+
+    /// Height of the lowest point of any collision geometry of the robot (spheres and capsules
+    /// exactly, other shapes by their bounding sphere), world z, metres.
+    pub fn lowest_collision_point(&self) -> f64 {
+        self.lowest_collision_point_of(None)
+    }
+
+    /// [`Self::lowest_collision_point`] of one body's geometry (or of all, with `None`).
+    pub fn lowest_collision_point_of(&self, body: Option<usize>) -> f64 {
+        let model = self.robot.model();
+        let mut lowest = f64::INFINITY;
+        for g in 0..model.ffi().ngeom as usize {
+            let owner = model.geom_bodyid()[g] as usize;
+            if owner == 0 || (model.geom_contype()[g] == 0 && model.geom_conaffinity()[g] == 0) {
+                continue;
+            }
+            if body.is_some_and(|b| b + 1 != owner) {
+                continue;
+            }
+            let center = self.data.geom_xpos()[g];
+            let size = model.geom_size()[g];
+            let z = match model.geom_type()[g] {
+                MjtGeomBase::mjGEOM_SPHERE => center[2] - size[0],
+                MjtGeomBase::mjGEOM_CAPSULE => {
+                    // Half-length along the geom's local z, whose world direction is xmat's 3rd column.
+                    let axis_z = self.data.geom_xmat()[g][8];
+                    center[2] - size[1] * axis_z.abs() - size[0]
+                }
+                _ => center[2] - model.geom_rbound()[g],
+            };
+            lowest = lowest.min(z);
+        }
+        lowest
+    }
+
     /// Joint velocities, body poses and body velocities of every frame of `motion`.
     ///
     /// Root and joint velocities follow the finite-difference rules of

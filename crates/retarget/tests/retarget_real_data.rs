@@ -1,0 +1,42 @@
+//! Every BVH clip in the shared mocap set retargets onto the G1 within its joint position and
+//! velocity limits, on the floor.
+
+use understudy_formats::bvh::{BvhOptions, read_bvh};
+use understudy_retarget::{RetargetMap, detect_preset, retarget};
+use understudy_robot::Robot;
+
+#[test]
+fn every_shared_clip_retargets_within_limits() {
+    let robot = Robot::from_name("g1").unwrap();
+    let map = RetargetMap::resolve("g1", &robot).unwrap();
+    for path in understudy_testdata::mocap_files() {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let human = read_bvh(&path, BvhOptions::default()).unwrap().motion;
+        let preset = detect_preset(human.skeleton()).unwrap();
+        let result = retarget(&robot, &map, &preset, &human).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let r = &result.report;
+        eprintln!(
+            "{name:<40} {:>5} fr {:>4} fps {:<13} margin {:>6.3} speed/limit {:>5.2} kp err {:.3}/{:.3} m pen {:.4} contact {:.2} slide {:.3} m/s float {:.3} m it {:.1}",
+            r.frames,
+            r.fps,
+            r.preset,
+            r.joint_limit_margin_rad,
+            r.max_speed_to_limit,
+            r.keypoint_error_mean_m,
+            r.keypoint_error_max_m,
+            r.penetration_m,
+            r.foot_contact_fraction,
+            r.foot_slide_median_m_per_sec,
+            r.foot_float_median_m,
+            r.ik_iterations_per_frame
+        );
+        assert_eq!(result.motion.frames(), human.frames(), "{name}");
+        assert!(r.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", r.tightest_joint);
+        assert!(
+            r.max_speed_to_limit <= 1.0 + 1e-6,
+            "{name}: a joint exceeds its velocity limit ({})",
+            r.max_speed_to_limit
+        );
+        assert!(r.penetration_m <= 0.005, "{name}: penetration {} m", r.penetration_m);
+    }
+}
