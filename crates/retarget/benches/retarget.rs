@@ -8,7 +8,11 @@ use understudy_formats::bvh::{BvhOptions, read_bvh};
 use understudy_retarget::{RetargetMap, detect_preset, retarget};
 use understudy_robot::{Kinematics, Robot};
 
-const CLIPS: &[&str] = &["mocap/lafan1/walk4_subject1.bvh", "mocap/lafan1/dance1_subject1.bvh", "mocap/xsens/251021_04_boxing_120Hz_cm_3DsMax.bvh"];
+const CLIPS: &[&str] = &[
+    "mocap/lafan1/walk4_subject1.bvh",
+    "mocap/lafan1/dance1_subject1.bvh",
+    "mocap/xsens/251021_04_boxing_120Hz_cm_3DsMax.bvh",
+];
 
 fn main() {
     let robot = Robot::from_name("g1").expect("run `cargo xtask setup` first");

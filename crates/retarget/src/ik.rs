@@ -89,6 +89,18 @@ impl BodyTarget {
     }
 }
 
+/// Two body-fixed points to be pushed apart along `normal` (world, from the first body toward the
+/// second) until their separation `n · (p₁ − p₀)` reaches `required_m`: a one-sided soft task used
+/// to undo self-collisions. Points are given in their bodies' frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Separation {
+    pub bodies: [usize; 2],
+    pub points_in_body: [Vec3; 2],
+    pub normal: Vec3,
+    pub required_m: f64,
+    pub weight: f64,
+}
+
 /// How a solve went.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IkReport {
@@ -111,7 +123,9 @@ pub struct IkSolver<'r> {
     upper: Vec<f64>,
     jacp: Vec<f64>,
     jacr: Vec<f64>,
+    jacp_other: Vec<f64>,
     candidate: Vec<f64>,
+    separations: Vec<Separation>,
 }
 
 impl<'r> IkSolver<'r> {
@@ -129,8 +143,23 @@ impl<'r> IkSolver<'r> {
             upper: vec![UNBOUNDED; nv],
             jacp: vec![0.0; 3 * nv],
             jacr: vec![0.0; 3 * nv],
+            jacp_other: vec![0.0; 3 * nv],
             candidate: vec![0.0; robot.nq()],
+            separations: Vec::new(),
         }
+    }
+
+    /// Separations every following solve also pursues (empty: none).
+    pub fn set_separations(&mut self, separations: Vec<Separation>) {
+        self.separations = separations;
+    }
+
+    /// How far a separation still is from its requirement at the current configuration (≥ 0).
+    fn separation_shortfall(&self, s: &Separation) -> f64 {
+        let point = |i: usize| {
+            self.kinematics.body_pos(s.bodies[i]) + self.kinematics.body_quat(s.bodies[i]) * s.points_in_body[i]
+        };
+        (s.required_m - s.normal.dot(&(point(1) - point(0)))).max(0.0)
     }
 
     /// Moves `qpos` (MuJoCo layout) toward the targets. `previous` is the last frame's solution and
@@ -209,19 +238,21 @@ impl<'r> IkSolver<'r> {
     }
 
     fn cost(&self, targets: &[BodyTarget]) -> f64 {
-        targets
-            .iter()
-            .map(|t| {
-                let mut c = 0.0;
-                if let Some((p, w)) = t.position {
-                    c += w * (p - self.point(t)).norm_squared();
-                }
-                if let Some((q, w)) = t.orientation {
-                    c += w * (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis().norm_squared();
-                }
-                c
-            })
-            .sum()
+        let separations: f64 = self.separations.iter().map(|s| s.weight * self.separation_shortfall(s).powi(2)).sum();
+        separations
+            + targets
+                .iter()
+                .map(|t| {
+                    let mut c = 0.0;
+                    if let Some((p, w)) = t.position {
+                        c += w * (p - self.point(t)).norm_squared();
+                    }
+                    if let Some((q, w)) = t.orientation {
+                        c += w * (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis().norm_squared();
+                    }
+                    c
+                })
+                .sum::<f64>()
     }
 
     /// `H = 2(Σ w JᵀJ + λI)`, `g = −2 Σ w Jᵀe` at the current configuration.
@@ -261,6 +292,33 @@ impl<'r> IkSolver<'r> {
                     for &j in &nonzero {
                         self.h[(i, j)] += wi * row[j];
                     }
+                }
+            }
+        }
+        for index in 0..self.separations.len() {
+            let separation = self.separations[index];
+            let shortfall = self.separation_shortfall(&separation);
+            if shortfall <= 0.0 {
+                continue;
+            }
+            // d/dv of n · (p₁ − p₀) = nᵀ (J₁ − J₀), each Jacobian at its body's point.
+            let point = |i: usize| {
+                self.kinematics.body_pos(separation.bodies[i])
+                    + self.kinematics.body_quat(separation.bodies[i]) * separation.points_in_body[i]
+            };
+            let (p0, p1) = (point(0), point(1));
+            self.kinematics.point_jacobian_into(separation.bodies[0], &p0, &mut self.jacp);
+            self.kinematics.point_jacobian_into(separation.bodies[1], &p1, &mut self.jacp_other);
+            let n = separation.normal;
+            let row: Vec<f64> = (0..nv)
+                .map(|i| (0..3).map(|k| n[k] * (self.jacp_other[k * nv + i] - self.jacp[k * nv + i])).sum())
+                .collect();
+            let nonzero: Vec<usize> = (0..nv).filter(|&i| row[i] != 0.0).collect();
+            for &i in &nonzero {
+                let wi = 2.0 * separation.weight * row[i];
+                self.g[i] -= wi * shortfall;
+                for &j in &nonzero {
+                    self.h[(i, j)] += wi * row[j];
                 }
             }
         }

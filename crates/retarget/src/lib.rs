@@ -16,12 +16,13 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
 pub mod box_qp;
+pub mod contact;
 pub mod ik;
 pub mod map;
 pub mod preset;
 pub mod retarget;
 
-pub use ik::{BodyTarget, IkConfig, IkReport, IkSolver};
+pub use ik::{BodyTarget, IkConfig, IkReport, IkSolver, Separation};
 pub use map::RetargetMap;
 pub use preset::{KEYPOINTS, SkeletonPreset, detect_preset};
 pub use retarget::{QualityReport, RetargetError, Retargeted, retarget};

@@ -5,6 +5,7 @@ use understudy_motion::{Quat, Vec3};
 use understudy_robot::{Kinematics, Robot};
 
 use crate::IkConfig;
+use crate::contact::{ContactConfig, ContactPoint};
 use crate::preset::KEYPOINTS;
 
 /// IK stages (GMR's two-stage scheme).
@@ -18,6 +19,10 @@ pub struct RetargetMapConfig {
     pub robot: String,
     #[serde(default)]
     pub ik: IkConfig,
+    #[serde(default)]
+    pub scaling: Scaling,
+    #[serde(default)]
+    pub contact: ContactConfig,
     pub keypoints: Vec<KeypointConfig>,
     #[serde(default)]
     pub frames: Vec<FrameConfig>,
@@ -34,6 +39,26 @@ pub struct KeypointConfig {
     pub point_m: [f64; 3],
     /// Position weight per IK stage.
     pub weights: [f64; STAGES],
+    /// Per-body factor on the stature ratio (uniform scaling), default 1.
+    #[serde(default = "one")]
+    pub scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// How human keypoints become robot targets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scaling {
+    /// GMR's scheme with a measured height: `p' = p'_pelvis + f_k · r · (p − p_pelvis)`, `r` the
+    /// robot's stature over the human's, both measured the same way on the keypoints.
+    #[default]
+    Uniform,
+    /// The human's bone directions with the robot's bone lengths: every target is at the robot's
+    /// own distance from its parent keypoint.
+    Chain,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -62,8 +87,16 @@ pub enum Axis {
 #[derive(Debug, Clone)]
 pub struct RetargetMap {
     pub ik: IkConfig,
+    pub scaling: Scaling,
+    pub contact: ContactConfig,
+    /// Left ankle, left toe, right ankle, right toe, with their flat-foot heights.
+    pub contact_points: [ContactPoint; 4],
     /// Per canonical keypoint ([`KEYPOINTS`] order): robot body, point in it, weights.
     pub keypoints: Vec<(usize, Vec3, [f64; STAGES])>,
+    /// Per canonical keypoint, its factor on the stature ratio.
+    pub scale_factors: Vec<f64>,
+    /// [`stature`] of the robot's keypoints.
+    pub stature_m: f64,
     /// Robot distance from each keypoint to its parent in [`KEYPOINT_PARENTS`], at the zero pose.
     pub bone_lengths_m: Vec<f64>,
     pub frames: Vec<Frame>,
@@ -103,6 +136,13 @@ pub const KEYPOINT_PARENTS: [Option<usize>; 18] = [
     Some(15), // right_elbow
     Some(16), // right_wrist
 ];
+
+/// A height-like measure that needs no standing pose: mean leg (hip→knee→ankle) plus the trunk
+/// (pelvis→chest→neck→head), from bone lengths in [`KEYPOINT_PARENTS`] order.
+pub fn stature(bone_lengths_m: &[f64]) -> f64 {
+    let leg = 0.5 * (bone_lengths_m[2] + bone_lengths_m[3] + bone_lengths_m[6] + bone_lengths_m[7]);
+    leg + bone_lengths_m[9] + bone_lengths_m[10] + bone_lengths_m[11]
+}
 
 fn keypoint_index(name: &str) -> Result<usize, String> {
     KEYPOINTS.iter().position(|k| *k == name).ok_or_else(|| format!("`{name}` is not a canonical keypoint"))
@@ -153,8 +193,11 @@ impl RetargetMap {
         let body =
             |name: &str| robot.body_index(name).ok_or_else(|| format!("robot `{}` has no body `{name}`", robot.name()));
         let mut keypoints = vec![None; KEYPOINTS.len()];
+        let mut scale_factors = vec![1.0; KEYPOINTS.len()];
         for k in &config.keypoints {
-            keypoints[keypoint_index(&k.name)?] = Some((body(&k.body)?, Vec3::from(k.point_m), k.weights));
+            let index = keypoint_index(&k.name)?;
+            keypoints[index] = Some((body(&k.body)?, Vec3::from(k.point_m), k.weights));
+            scale_factors[index] = k.scale;
         }
         let keypoints: Vec<(usize, Vec3, [f64; STAGES])> = keypoints
             .into_iter()
@@ -168,8 +211,15 @@ impl RetargetMap {
         kin.set_configuration(&robot.default_root_pos(), &Quat::identity(), &zeros);
         kin.forward();
         let at: Vec<Vec3> = keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p).collect();
-        let bone_lengths_m =
+        let bone_lengths_m: Vec<f64> =
             KEYPOINT_PARENTS.iter().enumerate().map(|(i, p)| p.map_or(0.0, |p| (at[i] - at[p]).norm())).collect();
+        let stature_m = stature(&bone_lengths_m);
+        // Flat-foot heights: each foot keypoint above the lowest point of its own body at the zero pose.
+        let point = |keypoint: usize| -> ContactPoint {
+            let sole = kin.lowest_collision_point_of(Some(keypoints[keypoint].0));
+            ContactPoint { keypoint, flat_height_m: at[keypoint].z - sole }
+        };
+        let contact_points = [point(3), point(4), point(7), point(8)];
         let frames = config
             .frames
             .iter()
@@ -197,7 +247,17 @@ impl RetargetMap {
                 })
             })
             .collect::<Result<_, String>>()?;
-        Ok(Self { ik: config.ik, keypoints, bone_lengths_m, frames })
+        Ok(Self {
+            ik: config.ik,
+            scaling: config.scaling,
+            contact: config.contact,
+            contact_points,
+            keypoints,
+            scale_factors,
+            stature_m,
+            bone_lengths_m,
+            frames,
+        })
     }
 }
 

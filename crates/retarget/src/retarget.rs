@@ -1,17 +1,20 @@
 //! Human motion → robot motion: keypoints, chain scaling, two-stage IK, ground alignment, report.
 
 use serde::Serialize;
-use understudy_motion::{HumanMotion, MotionError, Quat, RobotMotion, Vec3};
+use understudy_motion::{HumanMotion, MotionError, Quat, RobotMotion, Skeleton, Vec3};
 use understudy_robot::{Kinematics, Robot};
 
-use crate::map::{KEYPOINT_PARENTS, RetargetMap, STAGES, construct_frame};
+use crate::contact::ContactPoint;
+use crate::map::{KEYPOINT_PARENTS, RetargetMap, STAGES, Scaling, construct_frame, stature};
 use crate::preset::{KEYPOINTS, PresetError, SkeletonPreset};
-use crate::{BodyTarget, IkSolver};
+use crate::{BodyTarget, IkSolver, Separation, contact};
 
-/// A foot is in contact when its lowest collision point is this close to the floor (metres) …
-pub const CONTACT_HEIGHT_M: f64 = 0.02;
-/// … and it moves slower than this horizontally (m/s).
-pub const CONTACT_SPEED_M_PER_SEC: f64 = 0.5;
+/// Rounds of detect-and-separate per frame after the IK stages.
+const SELF_COLLISION_ROUNDS: usize = 5;
+/// Gap (metres) a separated pair is pushed to beyond mere contact.
+const SELF_COLLISION_CLEARANCE_M: f64 = 0.01;
+/// Weight of a separation task: above every tracking weight, so avoiding the body wins.
+const SELF_COLLISION_WEIGHT: f64 = 5000.0;
 /// Percentile reported as "p99".
 const HIGH_PERCENTILE: f64 = 0.99;
 
@@ -44,9 +47,10 @@ pub struct QualityReport {
     pub preset: String,
     pub frames: usize,
     pub fps: f64,
-    /// Human leg length (hip→knee→ankle) and the factor mapping it onto the robot's.
-    pub human_leg_m: f64,
-    pub leg_scale: f64,
+    /// The human's stature measured on its keypoints ([`crate::map::stature`]) and the robot's
+    /// over it (the uniform scale).
+    pub human_stature_m: f64,
+    pub stature_ratio: f64,
     pub ik_iterations_per_frame: f64,
     /// Smallest distance of any joint to its range limits over the clip, and which joint.
     pub joint_limit_margin_rad: f64,
@@ -63,12 +67,25 @@ pub struct QualityReport {
     pub keypoint_errors: Vec<KeypointError>,
     /// Deepest any collision geometry goes below the floor.
     pub penetration_m: f64,
-    /// Share of foot-frames in contact, and in contact: median horizontal foot speed and median
-    /// height of the foot's lowest point.
+    /// Share of contact-point frames (heels and toes) in detected contact (see [`crate::contact`]),
+    /// and in contact: median and p95 horizontal speed of the point, median height of its foot's
+    /// lowest collision point.
     pub foot_contact_fraction: f64,
     pub foot_slide_median_m_per_sec: f64,
     pub foot_slide_p95_m_per_sec: f64,
     pub foot_float_median_m: f64,
+    /// Body pairs whose collision geometry interpenetrates, with the number of frames and the
+    /// deepest penetration.
+    pub self_collisions: Vec<SelfCollision>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SelfCollision {
+    pub bodies: [String; 2],
+    /// The first frame the pair touches in.
+    pub first_frame: usize,
+    pub frames: usize,
+    pub max_depth_m: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -95,6 +112,18 @@ fn median(values: &mut [f64]) -> f64 {
     percentile(values, 0.5)
 }
 
+/// Sum of rest-offset lengths from `joint` up to its ancestor `ancestor`; `None` if it is not one.
+fn rest_path_length(skeleton: &Skeleton, joint: usize, ancestor: usize) -> Option<f64> {
+    let mut length = 0.0;
+    let mut at = joint;
+    while at != ancestor {
+        let j = &skeleton.joints()[at];
+        length += j.rest_offset.norm();
+        at = j.parent?;
+    }
+    Some(length)
+}
+
 /// Retargets `human` onto `robot` with `map`, reading the skeleton through `preset`.
 pub fn retarget(
     robot: &Robot,
@@ -111,21 +140,24 @@ pub fn retarget(
     let human_kp: Vec<Vec3> =
         (0..frames).flat_map(|t| joints.iter().map(move |&j| (t, j))).map(|(t, j)| human.position(t, j)).collect();
 
-    // Chain scaling: the human's bone directions, the robot's bone lengths.
-    let bone = |i: usize| -> f64 {
-        let parent = KEYPOINT_PARENTS[i].unwrap_or(0);
-        let mut lengths: Vec<f64> =
-            (0..frames).map(|t| (human_kp[t * k + i] - human_kp[t * k + parent]).norm()).collect();
-        median(&mut lengths)
-    };
-    let (lk, la, rk, ra) = (bone(2), bone(3), bone(6), bone(7));
-    let human_leg = 0.5 * (lk + la + rk + ra);
+    // Bone lengths between keypoints: along the skeleton's rest offsets where the parent keypoint is
+    // an ancestor (constant, pose-free), else the median posed distance.
+    let bones: Vec<f64> = (0..k)
+        .map(|i| match KEYPOINT_PARENTS[i] {
+            None => 0.0,
+            Some(parent) => rest_path_length(skeleton, joints[i], joints[parent]).unwrap_or_else(|| {
+                let mut lengths: Vec<f64> =
+                    (0..frames).map(|t| (human_kp[t * k + i] - human_kp[t * k + parent]).norm()).collect();
+                median(&mut lengths)
+            }),
+        })
+        .collect();
+    let human_leg = 0.5 * (bones[2] + bones[3] + bones[6] + bones[7]);
     if human_leg < 1e-3 {
         return Err(RetargetError::DegenerateLegs(human_leg));
     }
-    let robot_leg =
-        0.5 * (map.bone_lengths_m[2] + map.bone_lengths_m[3] + map.bone_lengths_m[6] + map.bone_lengths_m[7]);
-    let scale = robot_leg / human_leg;
+    let human_stature = stature(&bones);
+    let ratio = map.stature_m / human_stature;
     let mut feet: Vec<f64> = (0..frames)
         .map(|t| [3, 4, 7, 8].iter().map(|&i| human_kp[t * k + i].z).fold(f64::INFINITY, f64::min))
         .collect();
@@ -135,16 +167,42 @@ pub fn retarget(
     for t in 0..frames {
         let h = &human_kp[t * k..(t + 1) * k];
         let out = &mut targets[t * k..(t + 1) * k];
-        out[0] = Vec3::new(scale * h[0].x, scale * h[0].y, scale * (h[0].z - human_floor));
+        let f_root = map.scale_factors[0] * ratio;
+        out[0] = Vec3::new(f_root * h[0].x, f_root * h[0].y, f_root * (h[0].z - human_floor));
         for i in 1..k {
-            let parent = KEYPOINT_PARENTS[i].unwrap_or(0);
-            let direction = (h[i] - h[parent]).try_normalize(1e-9).unwrap_or_else(Vec3::zeros);
-            out[i] = out[parent] + direction * map.bone_lengths_m[i];
+            out[i] = match map.scaling {
+                Scaling::Uniform => out[0] + (h[i] - h[0]) * (map.scale_factors[i] * ratio),
+                Scaling::Chain => {
+                    let parent = KEYPOINT_PARENTS[i].unwrap_or(0);
+                    let direction = (h[i] - h[parent]).try_normalize(1e-9).unwrap_or_else(Vec3::zeros);
+                    out[parent] + direction * map.bone_lengths_m[i]
+                }
+            };
         }
     }
 
-    // Two-stage IK per frame, warm-started.
+    // On the floor: each foot's low level at the robot's flat-foot heights; then contacts locked.
     let dt = human.fps().frame_time_secs();
+    let lift = map
+        .contact_points
+        .iter()
+        .map(|point| {
+            let mut z: Vec<f64> = (0..frames).map(|t| targets[t * k + point.keypoint].z).collect();
+            point.flat_height_m - percentile(&mut z, 0.05)
+        })
+        .sum::<f64>()
+        / map.contact_points.len() as f64;
+    targets.iter_mut().for_each(|p| p.z += lift);
+    let lock_strength: Vec<(ContactPoint, Vec<f64>)> = map
+        .contact_points
+        .iter()
+        .map(|point| {
+            let down = contact::detect(&targets, k, *point, dt, &map.contact);
+            (*point, contact::lock(&mut targets, k, *point, &down, dt, &map.contact))
+        })
+        .collect();
+
+    // Two-stage IK per frame, warm-started.
     let mut solver = IkSolver::new(robot, map.ik);
     let mut kin = Kinematics::new(robot);
     let pelvis_frame = map.frames.iter().find(|f| f.body == map.keypoints[0].0);
@@ -169,13 +227,16 @@ pub fn retarget(
         for stage in 0..STAGES {
             stage_targets.clear();
             for (i, (body, point, weights)) in map.keypoints.iter().enumerate() {
-                if weights[stage] > 0.0 {
-                    stage_targets.push(BodyTarget {
-                        body: *body,
-                        point_in_body: *point,
-                        position: Some((targets[t * k + i], weights[stage])),
-                        orientation: None,
-                    });
+                // Locked feet weigh more, so the rest of the body gives way to them.
+                let mut weight = weights[stage];
+                for (point, strength) in &lock_strength {
+                    if i == point.keypoint {
+                        weight *= 1.0 + (map.contact.locked_weight_gain - 1.0) * strength[t];
+                    }
+                }
+                if weight > 0.0 {
+                    let position = Some((targets[t * k + i], weight));
+                    stage_targets.push(BodyTarget { body: *body, point_in_body: *point, position, orientation: None });
                 }
             }
             for f in &map.frames {
@@ -188,19 +249,43 @@ pub fn retarget(
             let window = (t > 0).then_some((&previous[..], dt));
             iterations += solver.solve(&mut qpos, window, &stage_targets).iterations;
         }
+        // Self-collisions: push the touching bodies apart and solve the last stage again, until
+        // nothing touches (each round adds the contacts it finds).
+        let mut separations = Vec::new();
+        for _ in 0..SELF_COLLISION_ROUNDS {
+            kin.set_qpos(&qpos);
+            kin.forward();
+            let contacts = kin.self_contacts();
+            if contacts.is_empty() {
+                break;
+            }
+            separations.extend(contacts.iter().map(|c| {
+                let local = |i: usize| kin.body_quat(c.bodies[i]).inverse() * (c.position - kin.body_pos(c.bodies[i]));
+                Separation {
+                    bodies: c.bodies,
+                    points_in_body: [local(0), local(1)],
+                    normal: c.normal,
+                    required_m: c.depth_m + SELF_COLLISION_CLEARANCE_M,
+                    weight: SELF_COLLISION_WEIGHT,
+                }
+            }));
+            solver.set_separations(separations.clone());
+            let window = (t > 0).then_some((&previous[..], dt));
+            iterations += solver.solve(&mut qpos, window, &stage_targets).iterations;
+        }
+        solver.set_separations(Vec::new());
         all_qpos.push(qpos.clone());
         previous.copy_from_slice(&qpos);
     }
 
-    // Ground alignment on the lowest collision geometry over the clip.
-    let mut lowest = f64::INFINITY;
-    for q in &all_qpos {
+    // No penetration: a frame whose lowest collision point is below the floor is lifted by that much.
+    for q in &mut all_qpos {
         kin.set_qpos(q);
         kin.forward();
-        lowest = lowest.min(kin.lowest_collision_point());
-    }
-    for q in &mut all_qpos {
-        q[2] -= lowest;
+        let lowest = kin.lowest_collision_point();
+        if lowest < 0.0 {
+            q[2] -= lowest;
+        }
     }
 
     let root_pos: Vec<Vec3> = all_qpos.iter().map(|q| Vec3::new(q[0], q[1], q[2])).collect();
@@ -209,8 +294,18 @@ pub fn retarget(
     let joint_pos: Vec<f64> =
         all_qpos.iter().flat_map(|q| robot.joints().iter().map(move |j| q[j.qpos_index])).collect();
     let motion = RobotMotion::new(human.fps(), robot.joint_names().clone(), root_pos, root_quat, joint_pos)?;
-    let report =
-        quality(robot, map, &motion, &targets, -lowest, preset, scale, human_leg, iterations as f64 / frames as f64);
+    let contacts: Vec<Vec<bool>> = lock_strength.iter().map(|(_, s)| s.iter().map(|x| *x >= 1.0).collect()).collect();
+    let report = quality(
+        robot,
+        map,
+        &motion,
+        &targets,
+        &contacts,
+        preset,
+        ratio,
+        human_stature,
+        iterations as f64 / frames as f64,
+    );
     Ok(Retargeted { motion, report })
 }
 
@@ -220,10 +315,10 @@ fn quality(
     map: &RetargetMap,
     motion: &RobotMotion,
     targets: &[Vec3],
-    ground_shift_m: f64,
+    contacts: &[Vec<bool>],
     preset: &SkeletonPreset,
-    leg_scale: f64,
-    human_leg_m: f64,
+    stature_ratio: f64,
+    human_stature_m: f64,
     ik_iterations_per_frame: f64,
 ) -> QualityReport {
     let frames = motion.frames();
@@ -260,34 +355,45 @@ fn quality(
     let mut kin = Kinematics::new(robot);
     let mut errors = vec![Vec::with_capacity(frames); k];
     let mut penetration: f64 = 0.0;
-    let feet = [robot.end_effector("left_foot"), robot.end_effector("right_foot")];
-    let mut foot_prev: [Option<Vec3>; 2] = [None, None];
-    let (mut contact, mut foot_frames) = (0usize, 0usize);
+    let mut previous_points: Vec<Option<Vec3>> = vec![None; map.contact_points.len()];
+    let (mut contact, mut point_frames) = (0usize, 0usize);
     let (mut slides, mut floats) = (Vec::new(), Vec::new());
+    let mut self_collisions: Vec<SelfCollision> = Vec::new();
     for t in 0..frames {
         kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
         kin.forward();
         penetration = penetration.max(-kin.lowest_collision_point());
-        for (i, (body, point, _)) in map.keypoints.iter().enumerate() {
-            let at = kin.body_pos(*body) + kin.body_quat(*body) * point;
-            let mut target = targets[t * k + i];
-            target.z += ground_shift_m;
-            errors[i].push((at - target).norm());
+        let robot_points: Vec<Vec3> =
+            map.keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p).collect();
+        for (i, at) in robot_points.iter().enumerate() {
+            errors[i].push((at - targets[t * k + i]).norm());
         }
-        for (side, foot) in feet.iter().enumerate() {
-            let Some(foot) = *foot else { continue };
-            let position = kin.body_pos(foot);
-            let height = kin.lowest_collision_point_of(Some(foot));
-            if let Some(prev) = foot_prev[side] {
-                let speed = Vec3::new(position.x - prev.x, position.y - prev.y, 0.0).norm() / dt;
-                foot_frames += 1;
-                if height < CONTACT_HEIGHT_M && speed < CONTACT_SPEED_M_PER_SEC {
+        for (c, point) in map.contact_points.iter().enumerate() {
+            let position = robot_points[point.keypoint];
+            if let Some(prev) = previous_points[c] {
+                point_frames += 1;
+                if contacts[c][t] && contacts[c][t - 1] {
                     contact += 1;
-                    slides.push(speed);
-                    floats.push(height);
+                    slides.push((position - prev).xy().norm() / dt);
+                    floats.push(kin.lowest_collision_point_of(Some(map.keypoints[point.keypoint].0)));
                 }
             }
-            foot_prev[side] = Some(position);
+            previous_points[c] = Some(position);
+        }
+        for (a, b, depth) in kin.self_collisions() {
+            let (first, second) = (&robot.body_names()[a], &robot.body_names()[b]);
+            match self_collisions.iter_mut().find(|c| &c.bodies[0] == first && &c.bodies[1] == second) {
+                Some(c) => {
+                    c.frames += 1;
+                    c.max_depth_m = c.max_depth_m.max(depth);
+                }
+                None => self_collisions.push(SelfCollision {
+                    bodies: [first.clone(), second.clone()],
+                    first_frame: t,
+                    frames: 1,
+                    max_depth_m: depth,
+                }),
+            }
         }
     }
     let all: Vec<f64> = errors.iter().flatten().copied().collect();
@@ -295,8 +401,8 @@ fn quality(
         preset: preset.family.clone(),
         frames,
         fps: motion.fps().get(),
-        human_leg_m,
-        leg_scale,
+        human_stature_m,
+        stature_ratio,
         ik_iterations_per_frame,
         joint_limit_margin_rad: margin,
         tightest_joint: tightest,
@@ -317,9 +423,10 @@ fn quality(
             })
             .collect(),
         penetration_m: penetration.max(0.0),
-        foot_contact_fraction: contact as f64 / foot_frames.max(1) as f64,
+        foot_contact_fraction: contact as f64 / point_frames.max(1) as f64,
         foot_slide_median_m_per_sec: median(&mut slides),
         foot_slide_p95_m_per_sec: percentile(&mut slides, 0.95),
         foot_float_median_m: median(&mut floats),
+        self_collisions,
     }
 }

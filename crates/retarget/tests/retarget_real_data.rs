@@ -1,5 +1,6 @@
 //! Every BVH clip in the shared mocap set retargets onto the G1 within its joint position and
-//! velocity limits, on the floor.
+//! velocity limits, on the floor, with its feet still while they are down and, on the walking,
+//! boxing and dance clips, (almost) without self-collision.
 
 use understudy_formats::bvh::{BvhOptions, read_bvh};
 use understudy_retarget::{RetargetMap, detect_preset, retarget};
@@ -38,5 +39,18 @@ fn every_shared_clip_retargets_within_limits() {
             r.max_speed_to_limit
         );
         assert!(r.penetration_m <= 0.005, "{name}: penetration {} m", r.penetration_m);
+        assert!(
+            r.foot_slide_median_m_per_sec <= 0.02,
+            "{name}: feet slide {} m/s in contact",
+            r.foot_slide_median_m_per_sec
+        );
+        let lower = name.to_ascii_lowercase();
+        if ["walk", "boxing", "dance"].iter().any(|kind| lower.contains(kind)) {
+            // Touches are undone within their frame where the solver can; what remains is rare:
+            // LAFAN1 walk4 brings a hand into the hip or the other hand in about 0.4 % of its
+            // frames (up to 6.6 cm deep in two moments), every other such clip has none.
+            let frames: usize = r.self_collisions.iter().map(|c| c.frames).sum();
+            assert!(frames * 100 <= r.frames, "{name}: {frames} self-collision frames: {:?}", r.self_collisions);
+        }
     }
 }

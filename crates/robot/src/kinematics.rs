@@ -3,6 +3,17 @@ use understudy_motion::{BodyKinematics, Quat, RobotMotion, Vec3, angular_velocit
 
 use crate::{Robot, RobotError};
 
+/// Two of the robot's bodies interpenetrating: where, along which direction (from the first body
+/// toward the second), and how deep.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SelfContact {
+    /// Body indices as in [`Robot::body_names`].
+    pub bodies: [usize; 2],
+    pub position: Vec3,
+    pub normal: Vec3,
+    pub depth_m: f64,
+}
+
 /// Kinematic queries on one robot through MuJoCo: set a configuration, run `mj_kinematics` and
 /// `mj_comPos`, then read body poses, Jacobians and the centre of mass.
 ///
@@ -137,6 +148,42 @@ impl<'r> Kinematics<'r> {
             lowest = lowest.min(z);
         }
         lowest
+    }
+
+    /// Every interpenetration between two of the robot's own bodies at the current configuration
+    /// (MuJoCo's collision detection; floor contacts left out).
+    pub fn self_contacts(&mut self) -> Vec<SelfContact> {
+        self.data.collision();
+        let model = self.robot.model();
+        self.data
+            .contact()
+            .iter()
+            .filter_map(|contact| {
+                let (g1, g2) = (contact.geom[0] as usize, contact.geom[1] as usize);
+                let (b1, b2) = (model.geom_bodyid()[g1] as usize, model.geom_bodyid()[g2] as usize);
+                (b1 != 0 && b2 != 0 && contact.dist < 0.0).then(|| SelfContact {
+                    bodies: [b1 - 1, b2 - 1],
+                    position: Vec3::from(contact.pos),
+                    normal: Vec3::new(contact.frame[0], contact.frame[1], contact.frame[2]),
+                    depth_m: -contact.dist,
+                })
+            })
+            .collect()
+    }
+
+    /// Pairs of robot bodies whose collision geometry interpenetrates at the current configuration,
+    /// with the deepest penetration of each pair in metres. Body indices as in
+    /// [`Robot::body_names`], smaller first.
+    pub fn self_collisions(&mut self) -> Vec<(usize, usize, f64)> {
+        let mut pairs: Vec<(usize, usize, f64)> = Vec::new();
+        for contact in self.self_contacts() {
+            let (a, b) = (contact.bodies[0].min(contact.bodies[1]), contact.bodies[0].max(contact.bodies[1]));
+            match pairs.iter_mut().find(|p| p.0 == a && p.1 == b) {
+                Some(p) => p.2 = p.2.max(contact.depth_m),
+                None => pairs.push((a, b, contact.depth_m)),
+            }
+        }
+        pairs
     }
 
     /// Joint velocities, body poses and body velocities of every frame of `motion`.

@@ -24,7 +24,7 @@ mod robot;
 
 pub use config::{Actuation, FloorConfig, JointConfig, ModelSource, MotorGroup, RobotConfig, SimConfig};
 pub use error::RobotError;
-pub use kinematics::Kinematics;
+pub use kinematics::{Kinematics, SelfContact};
 pub use robot::{Robot, RobotJoint};
 
 /// Built-in robot configs, by name.

@@ -225,3 +225,27 @@ fn a_motion_for_another_robot_is_refused() {
     let err = Kinematics::new(&robot).derive(&motion).unwrap_err();
     assert!(err.to_string().contains("23"), "{err}");
 }
+
+#[test]
+fn the_default_pose_has_no_self_collision_and_a_crossed_arm_does() {
+    let robot = g1();
+    let mut kin = Kinematics::new(&robot);
+    kin.set_configuration(&robot.default_root_pos(), &robot.default_root_quat(), &robot.default_joint_pos());
+    kin.forward();
+    let pairs = kin.self_collisions();
+    assert!(
+        pairs.is_empty(),
+        "{:?}",
+        pairs.iter().map(|(a, b, d)| (&robot.body_names()[*a], &robot.body_names()[*b], d)).collect::<Vec<_>>()
+    );
+    // Left arm swung across the body: shoulder roll far negative (inward), elbow bent.
+    let mut joints = robot.default_joint_pos();
+    let index = |name: &str| robot.joints().iter().position(|j| j.name == name).unwrap();
+    joints[index("left_shoulder_roll_joint")] = -1.5;
+    joints[index("left_shoulder_pitch_joint")] = -0.3;
+    joints[index("left_elbow_joint")] = 0.2;
+    kin.set_configuration(&robot.default_root_pos(), &robot.default_root_quat(), &joints);
+    kin.forward();
+    let pairs = kin.self_collisions();
+    assert!(!pairs.is_empty(), "a crossed arm must touch the torso");
+}
