@@ -1,6 +1,8 @@
-//! `understudy demo`: the built-in example, end to end, offline. It grows as stages land; today it
-//! authors a G1 clip from keyframes, writes it in every robot format the trainers and retargeters
-//! use, reads each file back, checks it against forward kinematics, and writes the robot's MJCF.
+//! `understudy demo`: the built-in examples, end to end, offline. It grows as stages land; today it
+//! authors a human wave (written and read back as BVH) and retargets it onto the G1 with a quality
+//! report, authors a G1 clip from keyframes, writes it in every robot format the trainers and
+//! retargeters use, reads each file back, checks it against forward kinematics, and writes the
+//! robot's MJCF.
 
 use std::path::Path;
 use std::time::Instant;
@@ -76,11 +78,47 @@ pub fn run(dir: &Path) -> Outcome {
         };
         println!("  {:<14} {:<12} {:>6} {:>5}  {check}", name, back.loaded.format.name(), read.frames(), read.fps());
     }
+    retarget_human_example(dir, &robot)?;
+
     let scene = dir.join("g1_scene.xml");
     understudy_formats::atomic::write_atomically(&scene, |w| std::io::Write::write_all(w, robot.mjcf().as_bytes()))?;
     println!("  {:<14} MJCF with actuators, floor, options, default keyframe", "g1_scene.xml");
     println!();
     println!("done in {:.1} s; outputs in {}", started.elapsed().as_secs_f64(), dir.display());
+    Ok(())
+}
+
+/// The authored human wave: BVH out and back in, retargeted, written as an mjlab npz.
+fn retarget_human_example(dir: &Path, robot: &Robot) -> Outcome {
+    let human = crate::human_example::wave().map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy"))?;
+    let bvh = dir.join("human_wave.bvh");
+    understudy_formats::bvh::write_bvh(&bvh, &human)?;
+    let read = understudy_formats::bvh::read_bvh(&bvh, understudy_formats::bvh::BvhOptions::default())?.motion;
+    let preset =
+        understudy_retarget::detect_preset(read.skeleton()).map_err(|e| Failure::new(e.to_string(), e.hint()))?;
+    let map = understudy_retarget::RetargetMap::resolve(robot.name(), robot).map_err(|e| Failure::new(e, ""))?;
+    let result = understudy_retarget::retarget(robot, &map, &preset, &read)
+        .map_err(|e| Failure::new(e.to_string(), e.hint()))?;
+    let npz = dir.join("human_wave_g1.npz");
+    let at50 = result.motion.resample(understudy_motion::Fps::new(50.0).map_err(|e| Failure::new(e.to_string(), ""))?);
+    convert::write_robot(&npz, OutputFormat::Npz, &at50, robot)?;
+    let q = &result.report;
+    println!();
+    println!(
+        "  {:<18} authored human wave, {} frames, read back as `{}`",
+        "human_wave.bvh",
+        read.frames(),
+        preset.family
+    );
+    println!(
+        "  {:<18} retargeted: keypoint error {:.3} m mean, joint margin {:.3} rad, speed ≤ {:.0} % of limits, foot slide {:.3} m/s, {} self-collisions",
+        "human_wave_g1.npz",
+        q.keypoint_error_mean_m,
+        q.joint_limit_margin_rad,
+        100.0 * q.max_speed_to_limit,
+        q.foot_slide_median_m_per_sec,
+        q.self_collisions.len()
+    );
     Ok(())
 }
 

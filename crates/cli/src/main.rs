@@ -8,6 +8,7 @@
 mod convert;
 mod demo;
 mod failure;
+mod human_example;
 mod input;
 mod inspect;
 mod keyframes;

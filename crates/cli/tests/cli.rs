@@ -221,6 +221,20 @@ fn the_demo_writes_every_format() {
     }
     let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&dir.join("wave.npz")), "--json"])).unwrap();
     assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
+
+    // The authored human raises the right arm and waves: so must the retargeted robot.
+    let robot = understudy_robot::Robot::from_name("g1").unwrap();
+    let order =
+        understudy_formats::mjlab_npz::ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() };
+    let read = understudy_formats::mjlab_npz::read_mjlab_npz(&dir.join("human_wave_g1.npz"), order).unwrap();
+    let bodies = robot.body_names().len();
+    let highest = |body: &str| {
+        let b = robot.body_index(body).unwrap();
+        read.kinematics.body_pos.iter().skip(b).step_by(bodies).map(|p| p.z).fold(f64::NEG_INFINITY, f64::max)
+    };
+    let shoulder = highest("right_shoulder_pitch_link");
+    assert!(highest("right_wrist_yaw_link") > shoulder + 0.1, "the right hand must rise above the shoulder");
+    assert!(highest("left_wrist_yaw_link") < shoulder - 0.2, "the left hand stays down");
 }
 
 #[test]
