@@ -126,6 +126,7 @@ pub struct IkSolver<'r> {
     jacp_other: Vec<f64>,
     candidate: Vec<f64>,
     separations: Vec<Separation>,
+    nonzero: Vec<usize>,
 }
 
 impl<'r> IkSolver<'r> {
@@ -146,6 +147,7 @@ impl<'r> IkSolver<'r> {
             jacp_other: vec![0.0; 3 * nv],
             candidate: vec![0.0; robot.nq()],
             separations: Vec::new(),
+            nonzero: Vec::with_capacity(nv),
         }
     }
 
@@ -266,32 +268,23 @@ impl<'r> IkSolver<'r> {
             if wp == 0.0 && wr == 0.0 {
                 continue;
             }
-            self.kinematics.body_jacobian_into(t.body, &mut self.jacp, &mut self.jacr);
             let point = self.point(t);
-            if t.point_in_body != Vec3::zeros() && wp != 0.0 {
+            if wr != 0.0 {
+                self.kinematics.body_jacobian_into(t.body, &mut self.jacp, &mut self.jacr);
+            }
+            if wp != 0.0 && (wr == 0.0 || t.point_in_body != Vec3::zeros()) {
                 self.kinematics.point_jacobian_into(t.body, &point, &mut self.jacp);
             }
-            let mut rows: Vec<(f64, &[f64], f64)> = Vec::with_capacity(6);
-            let e_p = t.position.map(|(p, _)| p - point);
-            let e_r = t.orientation.map(|(q, _)| (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis());
-            if let Some(e) = e_p {
+            if let Some((p, _)) = t.position {
+                let e = p - point;
                 for k in 0..3 {
-                    rows.push((wp, &self.jacp[k * nv..(k + 1) * nv], e[k]));
+                    accumulate(&mut self.h, &mut self.g, &mut self.nonzero, wp, &self.jacp[k * nv..(k + 1) * nv], e[k]);
                 }
             }
-            if let Some(e) = e_r {
+            if let Some((q, _)) = t.orientation {
+                let e = (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis();
                 for k in 0..3 {
-                    rows.push((wr, &self.jacr[k * nv..(k + 1) * nv], e[k]));
-                }
-            }
-            for (w, row, e) in rows {
-                let nonzero: Vec<usize> = (0..nv).filter(|&i| row[i] != 0.0).collect();
-                for &i in &nonzero {
-                    let wi = 2.0 * w * row[i];
-                    self.g[i] -= wi * e;
-                    for &j in &nonzero {
-                        self.h[(i, j)] += wi * row[j];
-                    }
+                    accumulate(&mut self.h, &mut self.g, &mut self.nonzero, wr, &self.jacr[k * nv..(k + 1) * nv], e[k]);
                 }
             }
         }
@@ -313,13 +306,12 @@ impl<'r> IkSolver<'r> {
             let row: Vec<f64> = (0..nv)
                 .map(|i| (0..3).map(|k| n[k] * (self.jacp_other[k * nv + i] - self.jacp[k * nv + i])).sum())
                 .collect();
-            let nonzero: Vec<usize> = (0..nv).filter(|&i| row[i] != 0.0).collect();
-            for &i in &nonzero {
-                let wi = 2.0 * separation.weight * row[i];
-                self.g[i] -= wi * shortfall;
-                for &j in &nonzero {
-                    self.h[(i, j)] += wi * row[j];
-                }
+            accumulate(&mut self.h, &mut self.g, &mut self.nonzero, separation.weight, &row, shortfall);
+        }
+        // Only the upper triangle was accumulated.
+        for i in 0..nv {
+            for j in 0..i {
+                self.h[(i, j)] = self.h[(j, i)];
             }
         }
         for i in 0..nv {
@@ -334,5 +326,20 @@ impl<'r> IkSolver<'r> {
 
     pub fn kinematics(&self) -> &Kinematics<'r> {
         &self.kinematics
+    }
+}
+
+/// Adds one weighted residual row `w (row · Δv − e)²` to the normal equations: the upper triangle
+/// of `H += 2w rowᵀrow` and `g −= 2w e rowᵀ`, over the row's non-zero entries only (a Jacobian row
+/// touches just the joints between the root and its body).
+fn accumulate(h: &mut DMatrix<f64>, g: &mut DVector<f64>, nonzero: &mut Vec<usize>, w: f64, row: &[f64], e: f64) {
+    nonzero.clear();
+    nonzero.extend((0..row.len()).filter(|&i| row[i] != 0.0));
+    for (a, &i) in nonzero.iter().enumerate() {
+        let wi = 2.0 * w * row[i];
+        g[i] -= wi * e;
+        for &j in &nonzero[a..] {
+            h[(i, j)] += wi * row[j];
+        }
     }
 }
