@@ -14,6 +14,7 @@ mod inspect;
 mod keyframes;
 mod retarget_cmd;
 mod robot_cmd;
+mod stitch_cmd;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -82,6 +83,39 @@ enum Command {
         #[arg(long)]
         preset: Option<PathBuf>,
         /// Print the quality reports as JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Chain robot clips into one continuous sequence: each clip aligned to where the last ended
+    /// (x, y, heading), joined by a transition within the robot's speed and acceleration limits.
+    Stitch {
+        /// Robot motion files, in playing order.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Output file; a `.segments.json` beside it keeps the clip boundaries and the seam report.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum)]
+        to: Option<OutputFormat>,
+        /// Transition length: `auto` (from the joint limits) or seconds.
+        #[arg(long, default_value = "auto")]
+        transition_secs: String,
+        /// Start of each clip, seconds (one per clip, in order).
+        #[arg(long, value_delimiter = ',')]
+        from: Vec<f64>,
+        /// End of each clip, seconds (one per clip, in order).
+        #[arg(long = "to-secs", value_delimiter = ',')]
+        until: Vec<f64>,
+        /// Mirror clip N (1-based) left↔right; repeatable.
+        #[arg(long)]
+        mirror: Vec<usize>,
+        /// Frame rate of the sequence (default: the first clip's).
+        #[arg(long)]
+        fps: Option<f64>,
+        /// Print the segments and seam report as JSON.
         #[arg(long)]
         json: bool,
         #[command(flatten)]
@@ -174,6 +208,20 @@ fn main() -> ExitCode {
                 to,
                 map: map.as_deref(),
                 preset: preset.as_deref(),
+                json,
+                read: &read,
+            })
+        }
+        Command::Stitch { inputs, output, to, transition_secs, from, until, mirror, fps, json, read } => {
+            stitch_cmd::run(stitch_cmd::StitchArgs {
+                inputs: &inputs,
+                output: &output,
+                to,
+                transition_secs: &transition_secs,
+                from: &from,
+                until: &until,
+                mirror: &mirror,
+                fps,
                 json,
                 read: &read,
             })

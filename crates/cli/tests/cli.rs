@@ -235,6 +235,30 @@ fn the_demo_writes_every_format() {
     let shoulder = highest("right_shoulder_pitch_link");
     assert!(highest("right_wrist_yaw_link") > shoulder + 0.1, "the right hand must rise above the shoulder");
     assert!(highest("left_wrist_yaw_link") < shoulder - 0.2, "the left hand stays down");
+
+    // Stitch the keyframed wave and the mirrored retargeted one into a sequence.
+    let sequence = dir.join("sequence.npz");
+    let json: serde_json::Value = serde_json::from_str(&ok(&[
+        "stitch",
+        s(&dir.join("wave.npz")),
+        s(&dir.join("human_wave_g1.npz")),
+        "--mirror",
+        "2",
+        "-o",
+        s(&sequence),
+        "--json",
+    ]))
+    .unwrap();
+    let segments = json["segments"].as_array().unwrap();
+    assert_eq!(segments.len(), 3);
+    assert_eq!(segments[1]["kind"], "transition");
+    let seam = &json["seams"][0];
+    assert_eq!(seam["limits_respected"], true);
+    assert!(seam["root_position_gap_m"].as_f64().unwrap() < 1e-3);
+    assert!(seam["heading_gap_deg"].as_f64().unwrap() < 0.1);
+    assert!(dir.join("sequence.segments.json").is_file());
+    let written: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&sequence), "--json"])).unwrap();
+    assert_eq!(written["frames"], json["frames"]);
 }
 
 #[test]

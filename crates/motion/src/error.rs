@@ -1,7 +1,7 @@
 use thiserror::Error;
 
 /// A motion whose parts do not agree. Raised once, when the motion is constructed.
-#[derive(Debug, Error, PartialEq)]
+#[derive(Debug, Clone, Error, PartialEq)]
 pub enum MotionError {
     #[error("frame rate must be positive and finite, got {0}")]
     InvalidFps(f64),

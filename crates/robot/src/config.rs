@@ -31,6 +31,20 @@ pub struct RobotConfig {
     /// Group name → body names.
     #[serde(default)]
     pub body_groups: BTreeMap<String, Vec<String>>,
+    /// How to mirror a motion left↔right (absent: the robot cannot be mirrored).
+    #[serde(default)]
+    pub mirror: Option<MirrorConfig>,
+}
+
+/// Left–right mirror table: reflecting a motion across the robot's sagittal (x–z) plane swaps each
+/// pair and negates the joints whose axes the reflection reverses (rolls and yaws).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MirrorConfig {
+    /// `[left, right]` joint names.
+    pub pairs: Vec<[String; 2]>,
+    /// Joints whose angle changes sign under the reflection (after swapping).
+    pub negate: Vec<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -22,7 +22,7 @@ mod kinematics;
 mod mjcf;
 mod robot;
 
-pub use config::{Actuation, FloorConfig, JointConfig, ModelSource, MotorGroup, RobotConfig, SimConfig};
+pub use config::{Actuation, FloorConfig, JointConfig, MirrorConfig, ModelSource, MotorGroup, RobotConfig, SimConfig};
 pub use error::RobotError;
 pub use kinematics::{Kinematics, SelfContact};
 pub use robot::{Robot, RobotJoint};

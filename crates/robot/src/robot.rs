@@ -137,6 +137,13 @@ impl Robot {
                 return Err(mismatch(format!("no body `{body}`")));
             }
         }
+        if let Some(mirror) = &config.mirror {
+            for joint in mirror.pairs.iter().flatten().chain(&mirror.negate) {
+                if !config.joints.iter().any(|j| &j.name == joint) {
+                    return Err(mismatch(format!("mirror table names unknown joint `{joint}`")));
+                }
+            }
+        }
         for joint in config.joint_groups.values().flatten() {
             if !config.joints.iter().any(|j| &j.name == joint) {
                 return Err(mismatch(format!("joint group names unknown joint `{joint}`")));

@@ -1,0 +1,108 @@
+//! `understudy stitch`: robot clips → one continuous sequence, with a seam report.
+
+use std::path::{Path, PathBuf};
+
+use understudy_formats::any::AnyMotion;
+use understudy_motion::Fps;
+use understudy_stitch::{Clip, StitchOptions, TransitionLength, mirror, stitch, trim};
+
+use crate::failure::{Failure, Outcome};
+use crate::{OutputFormat, ReadArgs, convert, input};
+
+pub struct StitchArgs<'a> {
+    pub inputs: &'a [PathBuf],
+    pub output: &'a Path,
+    pub to: Option<OutputFormat>,
+    pub transition_secs: &'a str,
+    pub from: &'a [f64],
+    pub until: &'a [f64],
+    pub mirror: &'a [usize],
+    pub fps: Option<f64>,
+    pub json: bool,
+    pub read: &'a ReadArgs,
+}
+
+pub fn run(args: StitchArgs<'_>) -> Outcome {
+    if args.inputs.len() < 2 {
+        return Err(Failure::new("stitch needs at least two clips", "pass the clips in the order they should play"));
+    }
+    let transition = match args.transition_secs {
+        "auto" => TransitionLength::Auto,
+        text => TransitionLength::Secs(text.parse::<f64>().ok().filter(|x| *x >= 0.0).ok_or_else(|| {
+            Failure::new(format!("--transition-secs `{text}` is not a duration"), "use `auto` or seconds, e.g. 0.5")
+        })?),
+    };
+    for list in [args.from, args.until] {
+        if !list.is_empty() && list.len() != args.inputs.len() {
+            return Err(Failure::new(
+                format!("{} trim values for {} clips", list.len(), args.inputs.len()),
+                "give --from and --to once per clip, in clip order (use 0 and a large value to keep a clip whole)",
+            ));
+        }
+    }
+    let mut clips = Vec::with_capacity(args.inputs.len());
+    let mut robot = None;
+    for (i, path) in args.inputs.iter().enumerate() {
+        let read = input::read(path, args.read)?;
+        let AnyMotion::Robot(motion) = read.loaded.motion else {
+            return Err(Failure::new(
+                format!("{} holds human motion", path.display()),
+                "retarget it first: `understudy retarget`",
+            ));
+        };
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| format!("clip{i}"));
+        let mut motion = motion;
+        if !args.from.is_empty() {
+            let until = args.until.get(i).copied().unwrap_or(f64::INFINITY).min(motion.duration_secs());
+            motion = trim(&name, &motion, args.from[i], until)
+                .map_err(|e| Failure::new(e.to_string(), "trim times are seconds from the clip's start"))?;
+        } else if !args.until.is_empty() {
+            motion = trim(&name, &motion, 0.0, args.until[i].min(motion.duration_secs()))
+                .map_err(|e| Failure::new(e.to_string(), "trim times are seconds from the clip's start"))?;
+        }
+        if let Some(robot) = &read.robot
+            && args.mirror.contains(&(i + 1))
+        {
+            motion = mirror(robot, &motion)
+                .map_err(|e| Failure::new(e.to_string(), "add a [mirror] table to the robot TOML"))?;
+        }
+        robot = robot.or(read.robot);
+        clips.push(Clip { name, motion });
+    }
+    let robot = robot.ok_or_else(|| Failure::new("no robot", "pass --robot"))?;
+    let fps = args.fps.map(Fps::new).transpose().map_err(|e| Failure::new(e.to_string(), "--fps must be positive"))?;
+    let options = StitchOptions { transition, fps, ..StitchOptions::default() };
+    let (sequence, seams) =
+        stitch(&robot, &clips, &options).map_err(|e| Failure::new(e.to_string(), "check the clips"))?;
+    let format = args.to.or_else(|| convert::format_from_extension(args.output)).unwrap_or(OutputFormat::Npz);
+    convert::write_robot(args.output, format, &sequence.motion, &robot)?;
+    let sidecar = args.output.with_extension("segments.json");
+    let report = serde_json::json!({ "output": args.output, "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams });
+    let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::new(e.to_string(), ""))?;
+    understudy_formats::atomic::write_atomically(&sidecar, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    if args.json {
+        println!("{text}");
+        return Ok(());
+    }
+    println!(
+        "wrote {} ({} frames at {} fps) and {}",
+        args.output.display(),
+        sequence.motion.frames(),
+        sequence.motion.fps(),
+        sidecar.display()
+    );
+    println!("  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8}  limits", "seam", "secs", "gap m", "heading°", "v/v_max", "acc");
+    for seam in &seams {
+        println!(
+            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1}  {}",
+            format!("{} → {}", seam.from, seam.to),
+            seam.transition_secs,
+            seam.root_position_gap_m,
+            seam.heading_gap_deg,
+            seam.max_speed_to_limit,
+            seam.max_joint_acc_rad_per_sec2,
+            if seam.limits_respected { "kept" } else { "VIOLATED" }
+        );
+    }
+    Ok(())
+}

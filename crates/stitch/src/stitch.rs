@@ -1,0 +1,341 @@
+use serde::Serialize;
+use understudy_motion::{Fps, Quat, RobotMotion, Vec3};
+use understudy_robot::Robot;
+
+use crate::quintic::Quintic;
+use crate::sequence::{MotionSequence, Segment, SegmentKind};
+
+/// Joint values this close outside a range are float32 storage rounding, not violations.
+const LIMIT_TOLERANCE_RAD: f64 = 1e-6;
+/// Samples per transition when checking a quintic's peak speed and acceleration.
+const PEAK_SAMPLES: usize = 64;
+
+/// A named clip to stitch.
+#[derive(Debug, Clone)]
+pub struct Clip {
+    pub name: String,
+    pub motion: RobotMotion,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TransitionLength {
+    /// The shortest transition within the speed and acceleration limits (see [`StitchOptions`]).
+    Auto,
+    Secs(f64),
+}
+
+/// Stitching settings. Defaults are documented on [`StitchOptions::default`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StitchOptions {
+    pub transition: TransitionLength,
+    /// Fraction of each joint's velocity limit a transition may use.
+    pub velocity_limit_fraction: f64,
+    /// Joint acceleration a transition may use, rad/s². The G1's configs give no acceleration
+    /// limit; this bounds the torque a transition asks of the lightest motor group.
+    pub max_joint_acceleration_rad_per_sec2: f64,
+    pub min_transition_secs: f64,
+    pub max_transition_secs: f64,
+    /// Frame rate of the result (default: the first clip's).
+    pub fps: Option<Fps>,
+}
+
+impl Default for StitchOptions {
+    /// Auto length, half the velocity limits, 40 rad/s², between 0.2 and 3 s.
+    fn default() -> Self {
+        Self {
+            transition: TransitionLength::Auto,
+            velocity_limit_fraction: 0.5,
+            max_joint_acceleration_rad_per_sec2: 40.0,
+            min_transition_secs: 0.2,
+            max_transition_secs: 3.0,
+            fps: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StitchError {
+    #[error("nothing to stitch")]
+    NoClips,
+    #[error("clip `{0}` was made for another robot (its joints differ)")]
+    WrongRobot(String),
+    #[error("clip `{name}`: trim {from_secs} … {to_secs} s is outside its 0 … {duration_secs:.3} s")]
+    BadTrim { name: String, from_secs: f64, to_secs: f64, duration_secs: f64 },
+    #[error(transparent)]
+    Motion(#[from] understudy_motion::MotionError),
+}
+
+/// What happened at one seam.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeamReport {
+    pub from: String,
+    pub to: String,
+    pub transition_frames: usize,
+    pub transition_secs: f64,
+    /// Distance between where the transition's root path ends and where the next clip starts
+    /// (and where it begins and the previous clip ends), metres.
+    pub root_position_gap_m: f64,
+    /// Heading difference between the previous clip's last frame and the next clip's first,
+    /// degrees (only yaw is aligned; roll and pitch are the clips' own).
+    pub heading_gap_deg: f64,
+    /// Largest root acceleration where the transition meets the clips, from second differences,
+    /// m/s² (a raw concatenation shows the jump divided by dt² here).
+    pub root_acceleration_at_seam_m_per_sec2: f64,
+    pub max_joint_speed_rad_per_sec: f64,
+    /// Largest joint speed over its velocity limit, in the transition.
+    pub max_speed_to_limit: f64,
+    pub max_joint_acc_rad_per_sec2: f64,
+    /// No joint leaves its range or exceeds its velocity limit in the transition.
+    pub limits_respected: bool,
+}
+
+/// Heading: the yaw of the root's forward (x) axis.
+fn heading(q: &Quat) -> f64 {
+    let forward = q * Vec3::x();
+    forward.y.atan2(forward.x)
+}
+
+fn wrap(angle: f64) -> f64 {
+    (angle + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+}
+
+/// The part of `motion` between `from_secs` and `to_secs` (inclusive frames).
+pub fn trim(name: &str, motion: &RobotMotion, from_secs: f64, to_secs: f64) -> Result<RobotMotion, StitchError> {
+    let duration = motion.duration_secs();
+    if !(0.0..=duration + 1e-9).contains(&from_secs) || to_secs > duration + 1e-9 || to_secs <= from_secs {
+        return Err(StitchError::BadTrim { name: name.to_owned(), from_secs, to_secs, duration_secs: duration });
+    }
+    let fps = motion.fps().get();
+    let first = (from_secs * fps).round() as usize;
+    let last = ((to_secs * fps).round() as usize).min(motion.frames() - 1);
+    let joints = motion.joint_count();
+    Ok(RobotMotion::new(
+        motion.fps(),
+        motion.joint_names().clone(),
+        motion.root_pos()[first..=last].to_vec(),
+        motion.root_quat()[first..=last].to_vec(),
+        motion.joint_pos()[first * joints..(last + 1) * joints].to_vec(),
+    )?)
+}
+
+/// Backward-difference velocity at the last frame and forward-difference at the first.
+fn end_velocity(values: &[f64], dt: f64) -> f64 {
+    match values.len() {
+        0 | 1 => 0.0,
+        n => (values[n - 1] - values[n - 2]) / dt,
+    }
+}
+
+/// Chains the clips into one sequence (see the crate docs).
+pub fn stitch(
+    robot: &Robot,
+    clips: &[Clip],
+    options: &StitchOptions,
+) -> Result<(MotionSequence, Vec<SeamReport>), StitchError> {
+    let first = clips.first().ok_or(StitchError::NoClips)?;
+    let fps = options.fps.unwrap_or_else(|| first.motion.fps());
+    let dt = fps.frame_time_secs();
+    let joints = robot.joints();
+    let n = joints.len();
+    let mut root_pos: Vec<Vec3> = Vec::new();
+    let mut root_quat: Vec<Quat> = Vec::new();
+    let mut joint_pos: Vec<f64> = Vec::new();
+    let mut segments = Vec::new();
+    let mut seams = Vec::new();
+    for (index, clip) in clips.iter().enumerate() {
+        if robot.check_joint_names(clip.motion.joint_names()).is_err() {
+            return Err(StitchError::WrongRobot(clip.name.clone()));
+        }
+        let motion = if clip.motion.fps() == fps { clip.motion.clone() } else { clip.motion.resample(fps) };
+        if index == 0 {
+            root_pos.extend_from_slice(motion.root_pos());
+            root_quat.extend_from_slice(motion.root_quat());
+            joint_pos.extend_from_slice(motion.joint_pos());
+            segments.push(Segment {
+                name: clip.name.clone(),
+                kind: SegmentKind::Clip,
+                start_frame: 0,
+                end_frame: motion.frames(),
+            });
+            continue;
+        }
+        let frames_so_far = root_pos.len();
+        let last = frames_so_far - 1;
+        // End state of what came before, start state of the next clip.
+        let column = |values: &[f64], j: usize, range: std::ops::Range<usize>| -> Vec<f64> {
+            range.map(|t| values[t * n + j]).collect()
+        };
+        let tail = last.saturating_sub(1)..last + 1;
+        let head = 0..motion.frames().min(2);
+        let q_end: Vec<(f64, f64)> =
+            (0..n).map(|j| (joint_pos[last * n + j], end_velocity(&column(&joint_pos, j, tail.clone()), dt))).collect();
+        let q_start: Vec<(f64, f64)> = (0..n)
+            .map(|j| {
+                let values = column(motion.joint_pos(), j, head.clone());
+                let v = if values.len() > 1 { (values[1] - values[0]) / dt } else { 0.0 };
+                (values[0], v)
+            })
+            .collect();
+        // Heading alignment: rotate the next clip about z so it starts facing where the last ended.
+        let yaw = wrap(heading(&root_quat[last]) - heading(&motion.root_quat()[0]));
+        let turn = Quat::from_axis_angle(&Vec3::z_axis(), yaw);
+        let end_velocity_root = if last > 0 { (root_pos[last] - root_pos[last - 1]) / dt } else { Vec3::zeros() };
+        let start_velocity_root =
+            if motion.frames() > 1 { turn * (motion.root_pos()[1] - motion.root_pos()[0]) / dt } else { Vec3::zeros() };
+
+        let length_frames = match options.transition {
+            TransitionLength::Secs(secs) => (secs * fps.get()).round().max(0.0) as usize,
+            TransitionLength::Auto => auto_length(robot, &q_end, &q_start, fps, options),
+        };
+        let duration = (length_frames + 1) as f64 * dt;
+        // The root travels on during the transition at the mean of the two clip speeds.
+        let travel = (end_velocity_root + start_velocity_root) * (0.5 * duration);
+        let offset = root_pos[last] + Vec3::new(travel.x, travel.y, 0.0);
+        let place = |p: &Vec3| -> Vec3 {
+            let relative = turn * (p - motion.root_pos()[0]);
+            Vec3::new(offset.x + relative.x, offset.y + relative.y, p.z)
+        };
+        let next_first_pos = place(&motion.root_pos()[0]);
+        let next_first_quat = turn * motion.root_quat()[0];
+
+        let joint_curves: Vec<Quintic> = (0..n)
+            .map(|j| Quintic::new((q_end[j].0, q_end[j].1, 0.0), (q_start[j].0, q_start[j].1, 0.0), duration))
+            .collect();
+        let root_curves: Vec<Quintic> = (0..3)
+            .map(|k| {
+                Quintic::new(
+                    (root_pos[last][k], end_velocity_root[k], 0.0),
+                    (next_first_pos[k], start_velocity_root[k], 0.0),
+                    duration,
+                )
+            })
+            .collect();
+        let blend = Quintic::new((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), duration);
+        let from_quat = root_quat[last];
+        for k in 1..=length_frames {
+            let t = k as f64 * dt;
+            root_pos.push(Vec3::new(
+                root_curves[0].position(t),
+                root_curves[1].position(t),
+                root_curves[2].position(t),
+            ));
+            let s = blend.position(t);
+            root_quat.push(from_quat.try_slerp(&next_first_quat, s, 1e-12).unwrap_or(next_first_quat));
+            // A quintic that leaves with speed can overshoot; the joint ranges are hard.
+            joint_pos.extend(
+                joint_curves
+                    .iter()
+                    .zip(joints)
+                    .map(|(c, joint)| c.position(t).clamp(joint.range_rad[0], joint.range_rad[1])),
+            );
+        }
+        segments.push(Segment {
+            name: format!("{} → {}", clips[index - 1].name, clip.name),
+            kind: SegmentKind::Transition,
+            start_frame: frames_so_far,
+            end_frame: frames_so_far + length_frames,
+        });
+        let clip_start = root_pos.len();
+        root_pos.extend(motion.root_pos().iter().map(place));
+        root_quat.extend(motion.root_quat().iter().map(|q| turn * q));
+        joint_pos.extend_from_slice(motion.joint_pos());
+        segments.push(Segment {
+            name: clip.name.clone(),
+            kind: SegmentKind::Clip,
+            start_frame: clip_start,
+            end_frame: root_pos.len(),
+        });
+        let mut report =
+            seam_report(robot, &clips[index - 1].name, &clip.name, &root_pos, &joint_pos, last, clip_start, dt);
+        let curve_at =
+            |t: f64| Vec3::new(root_curves[0].position(t), root_curves[1].position(t), root_curves[2].position(t));
+        report.root_position_gap_m =
+            (curve_at(duration) - root_pos[clip_start]).norm().max((curve_at(0.0) - root_pos[last]).norm());
+        report.heading_gap_deg = wrap(heading(&root_quat[clip_start]) - heading(&root_quat[last])).abs().to_degrees();
+        seams.push(report);
+    }
+    let motion = RobotMotion::new(fps, robot.joint_names().clone(), root_pos, root_quat, joint_pos)?;
+    Ok((MotionSequence { motion, segments }, seams))
+}
+
+/// The fewest transition frames whose quintics keep every joint within the speed and
+/// acceleration allowances.
+fn auto_length(
+    robot: &Robot,
+    q_end: &[(f64, f64)],
+    q_start: &[(f64, f64)],
+    fps: Fps,
+    options: &StitchOptions,
+) -> usize {
+    let dt = fps.frame_time_secs();
+    let min_frames = (options.min_transition_secs * fps.get()).ceil() as usize;
+    let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
+    (min_frames..=max_frames)
+        .find(|&frames| {
+            let duration = (frames + 1) as f64 * dt;
+            robot.joints().iter().enumerate().all(|(j, joint)| {
+                let curve = Quintic::new((q_end[j].0, q_end[j].1, 0.0), (q_start[j].0, q_start[j].1, 0.0), duration);
+                let (v, a) = curve.peaks(PEAK_SAMPLES);
+                v <= options.velocity_limit_fraction * joint.velocity_limit_rad_per_sec
+                    && a <= options.max_joint_acceleration_rad_per_sec2
+            })
+        })
+        .unwrap_or(max_frames)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn seam_report(
+    robot: &Robot,
+    from: &str,
+    to: &str,
+    root_pos: &[Vec3],
+    joint_pos: &[f64],
+    last_of_previous: usize,
+    first_of_next: usize,
+    dt: f64,
+) -> SeamReport {
+    let n = robot.joints().len();
+    let second_difference = |k: usize| -> f64 {
+        if k == 0 || k + 1 >= root_pos.len() {
+            return 0.0;
+        }
+        (root_pos[k + 1] - 2.0 * root_pos[k] + root_pos[k - 1]).norm()
+    };
+    let mut acceleration = 0.0_f64;
+    for k in [last_of_previous, last_of_previous + 1, first_of_next.saturating_sub(1), first_of_next] {
+        acceleration = acceleration.max(second_difference(k) / (dt * dt));
+    }
+    let (mut speed, mut ratio, mut acc) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut respected = true;
+    for t in last_of_previous + 1..=first_of_next {
+        for (j, joint) in robot.joints().iter().enumerate() {
+            let q = joint_pos[t * n + j];
+            let v = (q - joint_pos[(t - 1) * n + j]) / dt;
+            speed = speed.max(v.abs());
+            ratio = ratio.max(v.abs() / joint.velocity_limit_rad_per_sec);
+            if t + 1 < root_pos.len() {
+                let a = (joint_pos[(t + 1) * n + j] - 2.0 * q + joint_pos[(t - 1) * n + j]) / (dt * dt);
+                acc = acc.max(a.abs());
+            }
+            if q < joint.range_rad[0] - LIMIT_TOLERANCE_RAD
+                || q > joint.range_rad[1] + LIMIT_TOLERANCE_RAD
+                || v.abs() > joint.velocity_limit_rad_per_sec
+            {
+                respected = false;
+            }
+        }
+    }
+    SeamReport {
+        from: from.to_owned(),
+        to: to.to_owned(),
+        transition_frames: first_of_next - last_of_previous - 1,
+        transition_secs: (first_of_next - last_of_previous - 1) as f64 * dt,
+        root_position_gap_m: 0.0,
+        heading_gap_deg: 0.0,
+        root_acceleration_at_seam_m_per_sec2: acceleration,
+        max_joint_speed_rad_per_sec: speed,
+        max_speed_to_limit: ratio,
+        max_joint_acc_rad_per_sec2: acc,
+        limits_respected: respected,
+    }
+}
