@@ -97,9 +97,9 @@ enum Command {
         /// Output file; a `.segments.json` beside it keeps the clip boundaries and the seam report.
         #[arg(short, long)]
         output: PathBuf,
-        /// Output format.
+        /// Output format (default: from the output's extension).
         #[arg(long, value_enum)]
-        to: Option<OutputFormat>,
+        format: Option<OutputFormat>,
         /// Transition length: `auto` (from the joint limits) or seconds.
         #[arg(long, default_value = "auto")]
         transition_secs: String,
@@ -107,7 +107,7 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         from: Vec<f64>,
         /// End of each clip, seconds (one per clip, in order).
-        #[arg(long = "to-secs", value_delimiter = ',')]
+        #[arg(long = "to", value_delimiter = ',')]
         until: Vec<f64>,
         /// Mirror clip N (1-based) left↔right; repeatable.
         #[arg(long)]
@@ -212,11 +212,11 @@ fn main() -> ExitCode {
                 read: &read,
             })
         }
-        Command::Stitch { inputs, output, to, transition_secs, from, until, mirror, fps, json, read } => {
+        Command::Stitch { inputs, output, format, transition_secs, from, until, mirror, fps, json, read } => {
             stitch_cmd::run(stitch_cmd::StitchArgs {
                 inputs: &inputs,
                 output: &output,
-                to,
+                to: format,
                 transition_secs: &transition_secs,
                 from: &from,
                 until: &until,

@@ -118,11 +118,13 @@ pub fn trim(name: &str, motion: &RobotMotion, from_secs: f64, to_secs: f64) -> R
     )?)
 }
 
-/// Backward-difference velocity at the last frame and forward-difference at the first.
+/// Velocity at the end of a sampled series: the slope over its last three frames (a retargeted
+/// clip's last single step is noisy).
 fn end_velocity(values: &[f64], dt: f64) -> f64 {
     match values.len() {
         0 | 1 => 0.0,
-        n => (values[n - 1] - values[n - 2]) / dt,
+        2 => (values[1] - values[0]) / dt,
+        n => (values[n - 1] - values[n - 3]) / (2.0 * dt),
     }
 }
 
@@ -165,15 +167,16 @@ pub fn stitch(
         let column = |values: &[f64], j: usize, range: std::ops::Range<usize>| -> Vec<f64> {
             range.map(|t| values[t * n + j]).collect()
         };
-        let tail = last.saturating_sub(1)..last + 1;
-        let head = 0..motion.frames().min(2);
+        let tail = last.saturating_sub(2)..last + 1;
+        let head = 0..motion.frames().min(3);
         let q_end: Vec<(f64, f64)> =
             (0..n).map(|j| (joint_pos[last * n + j], end_velocity(&column(&joint_pos, j, tail.clone()), dt))).collect();
         let q_start: Vec<(f64, f64)> = (0..n)
             .map(|j| {
-                let values = column(motion.joint_pos(), j, head.clone());
-                let v = if values.len() > 1 { (values[1] - values[0]) / dt } else { 0.0 };
-                (values[0], v)
+                let mut values = column(motion.joint_pos(), j, head.clone());
+                let start = values[0];
+                values.reverse();
+                (start, -end_velocity(&values, dt))
             })
             .collect();
         // Heading alignment: rotate the next clip about z so it starts facing where the last ended.
