@@ -9,7 +9,7 @@ use crate::failure::{Failure, Outcome};
 use crate::{OutputFormat, ReadArgs, input};
 
 /// The tracking trainers (BeyondMimic, mjlab) read motion at 50 fps.
-const MJLAB_FPS: f64 = 50.0;
+pub const MJLAB_FPS: f64 = 50.0;
 
 pub fn format_from_extension(path: &Path) -> Option<OutputFormat> {
     match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {

@@ -50,7 +50,7 @@ pub fn run(dir: &Path) -> Outcome {
     };
     let outputs = [
         ("wave.csv", OutputFormat::Csv, None),
-        ("wave.npz", OutputFormat::Npz, Some(50.0)),
+        ("wave.npz", OutputFormat::Npz, Some(convert::MJLAB_FPS)),
         ("wave.pkl", OutputFormat::Pkl, None),
         ("wave.umotion", OutputFormat::Native, None),
     ];
@@ -100,7 +100,9 @@ fn retarget_human_example(dir: &Path, robot: &Robot) -> Outcome {
     let result = understudy_retarget::retarget(robot, &map, &preset, &read)
         .map_err(|e| Failure::new(e.to_string(), e.hint()))?;
     let npz = dir.join("human_wave_g1.npz");
-    let at50 = result.motion.resample(understudy_motion::Fps::new(50.0).map_err(|e| Failure::new(e.to_string(), ""))?);
+    let at50 = result
+        .motion
+        .resample(understudy_motion::Fps::new(convert::MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))?);
     convert::write_robot(&npz, OutputFormat::Npz, &at50, robot)?;
     let q = &result.report;
     println!();

@@ -39,10 +39,6 @@ struct LimitViolation {
     worst_excess_rad: f64,
 }
 
-/// Excursions smaller than this are float32 storage rounding (the ulp of 3 rad is 2.4e-7), not
-/// violations.
-const LIMIT_TOLERANCE_RAD: f64 = 1e-6;
-
 /// Joints of `motion` outside their range on `robot`, in joint order.
 fn limit_violations(robot: &understudy_robot::Robot, motion: &understudy_motion::RobotMotion) -> Vec<LimitViolation> {
     robot
@@ -50,13 +46,9 @@ fn limit_violations(robot: &understudy_robot::Robot, motion: &understudy_motion:
         .iter()
         .enumerate()
         .filter_map(|(j, joint)| {
-            let [lo, hi] = joint.range_rad;
             let excess: Vec<f64> = (0..motion.frames())
-                .map(|t| {
-                    let q = motion.joint_pos_at(t)[j];
-                    (lo - q).max(q - hi)
-                })
-                .filter(|e| *e > LIMIT_TOLERANCE_RAD)
+                .map(|t| joint.limit_excess(motion.joint_pos_at(t)[j]))
+                .filter(|e| *e > understudy_robot::STORAGE_TOLERANCE_RAD)
                 .collect();
             (!excess.is_empty()).then(|| LimitViolation {
                 joint: joint.name.clone(),

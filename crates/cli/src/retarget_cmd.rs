@@ -11,9 +11,6 @@ use understudy_robot::Robot;
 use crate::failure::{Failure, Outcome};
 use crate::{OutputFormat, ReadArgs, convert, input};
 
-/// The tracking trainers read motion at 50 fps.
-const MJLAB_FPS: f64 = 50.0;
-
 /// One clip's input and either its output file and report, or why it failed.
 type ClipOutcome = (PathBuf, Result<(PathBuf, QualityReport), Failure>);
 
@@ -177,7 +174,7 @@ fn retarget_one(
         args.output.join(format!("{stem}.{}", convert::extension_of(format)))
     };
     let motion = if format == OutputFormat::Npz {
-        let fps = understudy_motion::Fps::new(MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))?;
+        let fps = understudy_motion::Fps::new(convert::MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))?;
         result.motion.resample(fps)
     } else {
         result.motion.clone()

@@ -328,7 +328,7 @@ fn quality(
     for t in 0..frames {
         for (j, joint) in robot.joints().iter().enumerate() {
             let q = motion.joint_pos_at(t)[j];
-            let m = (q - joint.range_rad[0]).min(joint.range_rad[1] - q);
+            let m = -joint.limit_excess(q);
             if m < margin {
                 margin = m;
                 tightest = joint.name.clone();

@@ -25,7 +25,7 @@ mod robot;
 pub use config::{Actuation, FloorConfig, JointConfig, MirrorConfig, ModelSource, MotorGroup, RobotConfig, SimConfig};
 pub use error::RobotError;
 pub use kinematics::{Kinematics, SelfContact};
-pub use robot::{Robot, RobotJoint};
+pub use robot::{Robot, RobotJoint, STORAGE_TOLERANCE_RAD};
 
 /// Built-in robot configs, by name.
 pub const BUILTIN_ROBOTS: &[(&str, &str)] = &[("g1", include_str!("../../../robots/g1.toml"))];

@@ -9,6 +9,10 @@ use crate::{RobotConfig, RobotError, mjcf};
 /// Ranges in the config and the MJCF must agree to this many radians.
 const RANGE_TOLERANCE_RAD: f64 = 1e-6;
 
+/// Joint values this far outside a range are float32 storage rounding (the ulp of 3 rad is
+/// 2.4e-7), not violations; used wherever motions read back from files are checked.
+pub const STORAGE_TOLERANCE_RAD: f64 = 1e-6;
+
 /// One actuated joint, with everything the config and the model say about it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotJoint {
@@ -42,6 +46,18 @@ pub struct Robot {
 impl std::fmt::Debug for Robot {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Robot").field("name", &self.config.name).field("joints", &self.joints.len()).finish()
+    }
+}
+
+impl RobotJoint {
+    /// How far `q` lies outside the joint's range (negative: inside, by that margin).
+    pub fn limit_excess(&self, q: f64) -> f64 {
+        (self.range_rad[0] - q).max(q - self.range_rad[1])
+    }
+
+    /// Whether `q` is within the range, up to [`STORAGE_TOLERANCE_RAD`].
+    pub fn within_range(&self, q: f64) -> bool {
+        self.limit_excess(q) <= STORAGE_TOLERANCE_RAD
     }
 }
 

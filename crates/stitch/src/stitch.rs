@@ -5,8 +5,6 @@ use understudy_robot::Robot;
 use crate::quintic::Quintic;
 use crate::sequence::{MotionSequence, Segment, SegmentKind};
 
-/// Joint values this close outside a range are float32 storage rounding, not violations.
-const LIMIT_TOLERANCE_RAD: f64 = 1e-6;
 /// Samples per transition when checking a quintic's peak speed and acceleration.
 const PEAK_SAMPLES: usize = 64;
 
@@ -320,10 +318,7 @@ fn seam_report(
                 let a = (joint_pos[(t + 1) * n + j] - 2.0 * q + joint_pos[(t - 1) * n + j]) / (dt * dt);
                 acc = acc.max(a.abs());
             }
-            if q < joint.range_rad[0] - LIMIT_TOLERANCE_RAD
-                || q > joint.range_rad[1] + LIMIT_TOLERANCE_RAD
-                || v.abs() > joint.velocity_limit_rad_per_sec
-            {
+            if !joint.within_range(q) || v.abs() > joint.velocity_limit_rad_per_sec {
                 respected = false;
             }
         }
