@@ -223,6 +223,9 @@ pub fn retarget(
     let mut all_qpos = Vec::with_capacity(frames);
     let mut iterations = 0usize;
     let mut stage_targets: Vec<BodyTarget> = Vec::with_capacity(k + map.frames.len());
+    // Per frame: body pairs still interpenetrating, with their depths (the floor lift below moves
+    // the whole robot, so it leaves these as they are).
+    let mut touching: Vec<Vec<(usize, usize, f64)>> = Vec::with_capacity(frames);
     for t in 0..frames {
         for stage in 0..STAGES {
             stage_targets.clear();
@@ -251,12 +254,14 @@ pub fn retarget(
         }
         // Self-collisions: push the touching bodies apart and solve the last stage again, until
         // nothing touches (each round adds the contacts it finds).
+        // What still touches after the last round is kept for the report.
         let mut separations = Vec::new();
-        for _ in 0..SELF_COLLISION_ROUNDS {
+        for round in 0..=SELF_COLLISION_ROUNDS {
             kin.set_qpos(&qpos);
             kin.forward();
             let contacts = kin.self_contacts();
-            if contacts.is_empty() {
+            if contacts.is_empty() || round == SELF_COLLISION_ROUNDS {
+                touching.push(Kinematics::pair_depths(&contacts));
                 break;
             }
             separations.extend(contacts.iter().map(|c| {
@@ -301,6 +306,7 @@ pub fn retarget(
         &motion,
         &targets,
         &contacts,
+        &touching,
         preset,
         ratio,
         human_stature,
@@ -316,6 +322,7 @@ fn quality(
     motion: &RobotMotion,
     targets: &[Vec3],
     contacts: &[Vec<bool>],
+    touching: &[Vec<(usize, usize, f64)>],
     preset: &SkeletonPreset,
     stature_ratio: f64,
     human_stature_m: f64,
@@ -380,7 +387,7 @@ fn quality(
             }
             previous_points[c] = Some(position);
         }
-        for (a, b, depth) in kin.self_collisions() {
+        for &(a, b, depth) in &touching[t] {
             let (first, second) = (&robot.body_names()[a], &robot.body_names()[b]);
             match self_collisions.iter_mut().find(|c| &c.bodies[0] == first && &c.bodies[1] == second) {
                 Some(c) => {

@@ -175,8 +175,13 @@ impl<'r> Kinematics<'r> {
     /// with the deepest penetration of each pair in metres. Body indices as in
     /// [`Robot::body_names`], smaller first.
     pub fn self_collisions(&mut self) -> Vec<(usize, usize, f64)> {
+        Self::pair_depths(&self.self_contacts())
+    }
+
+    /// Contacts grouped by body pair (smaller index first), with each pair's deepest penetration.
+    pub fn pair_depths(contacts: &[SelfContact]) -> Vec<(usize, usize, f64)> {
         let mut pairs: Vec<(usize, usize, f64)> = Vec::new();
-        for contact in self.self_contacts() {
+        for contact in contacts {
             let (a, b) = (contact.bodies[0].min(contact.bodies[1]), contact.bodies[0].max(contact.bodies[1]));
             match pairs.iter_mut().find(|p| p.0 == a && p.1 == b) {
                 Some(p) => p.2 = p.2.max(contact.depth_m),
