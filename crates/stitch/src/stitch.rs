@@ -246,14 +246,16 @@ pub fn stitch(
             start_frame: clip_start,
             end_frame: root_pos.len(),
         });
-        let mut report =
-            seam_report(robot, &clips[index - 1].name, &clip.name, &root_pos, &joint_pos, last, clip_start, dt);
         let curve_at =
             |t: f64| Vec3::new(root_curves[0].position(t), root_curves[1].position(t), root_curves[2].position(t));
-        report.root_position_gap_m =
-            (curve_at(duration) - root_pos[clip_start]).norm().max((curve_at(0.0) - root_pos[last]).norm());
-        report.heading_gap_deg = wrap(heading(&root_quat[clip_start]) - heading(&root_quat[last])).abs().to_degrees();
-        seams.push(report);
+        let gaps = SeamGaps {
+            root_position_m: (curve_at(duration) - root_pos[clip_start])
+                .norm()
+                .max((curve_at(0.0) - root_pos[last]).norm()),
+            heading_deg: wrap(heading(&root_quat[clip_start]) - heading(&root_quat[last])).abs().to_degrees(),
+        };
+        let names = (clips[index - 1].name.as_str(), clip.name.as_str());
+        seams.push(seam_report(robot, names, gaps, &root_pos, &joint_pos, last, clip_start, dt));
     }
     let motion = RobotMotion::new(fps, robot.joint_names().clone(), root_pos, root_quat, joint_pos)?;
     Ok((MotionSequence { motion, segments }, seams))
@@ -284,11 +286,17 @@ fn auto_length(
         .unwrap_or(max_frames)
 }
 
+/// How far apart the transition's ends and the clips it joins are.
+struct SeamGaps {
+    root_position_m: f64,
+    heading_deg: f64,
+}
+
 #[allow(clippy::too_many_arguments)]
 fn seam_report(
     robot: &Robot,
-    from: &str,
-    to: &str,
+    (from, to): (&str, &str),
+    gaps: SeamGaps,
     root_pos: &[Vec3],
     joint_pos: &[f64],
     last_of_previous: usize,
@@ -328,8 +336,8 @@ fn seam_report(
         to: to.to_owned(),
         transition_frames: first_of_next - last_of_previous - 1,
         transition_secs: (first_of_next - last_of_previous - 1) as f64 * dt,
-        root_position_gap_m: 0.0,
-        heading_gap_deg: 0.0,
+        root_position_gap_m: gaps.root_position_m,
+        heading_gap_deg: gaps.heading_deg,
         root_acceleration_at_seam_m_per_sec2: acceleration,
         max_joint_speed_rad_per_sec: speed,
         max_speed_to_limit: ratio,
