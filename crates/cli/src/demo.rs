@@ -81,7 +81,7 @@ pub fn run(dir: &Path) -> Outcome {
     retarget_human_example(dir, &robot)?;
 
     let scene = dir.join("g1_scene.xml");
-    understudy_formats::atomic::write_atomically(&scene, |w| std::io::Write::write_all(w, robot.mjcf().as_bytes()))?;
+    crate::robot_cmd::write_mjcf(&robot, &scene)?;
     println!("  {:<14} MJCF with actuators, floor, options, default keyframe", "g1_scene.xml");
     println!();
     println!("done in {:.1} s; outputs in {}", started.elapsed().as_secs_f64(), dir.display());

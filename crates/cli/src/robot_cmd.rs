@@ -124,7 +124,13 @@ pub fn show(name: &str, json: bool) -> Outcome {
 
 pub fn mjcf(name: &str, output: &Path) -> Outcome {
     let robot = Robot::from_name(name)?;
-    understudy_formats::atomic::write_atomically(output, |w| std::io::Write::write_all(w, robot.mjcf().as_bytes()))?;
+    write_mjcf(&robot, output)?;
     println!("wrote {} ({} bytes): load it with MuJoCo as it is", output.display(), robot.mjcf().len());
+    Ok(())
+}
+
+/// Writes the robot's composed MJCF, atomically.
+pub fn write_mjcf(robot: &Robot, path: &Path) -> Outcome {
+    understudy_formats::atomic::write_atomically(path, |w| std::io::Write::write_all(w, robot.mjcf().as_bytes()))?;
     Ok(())
 }
