@@ -58,6 +58,13 @@ pub struct ModelSource {
     pub root_body: String,
     /// The body whose pose anchors tracking.
     pub anchor_body: String,
+    /// Default class of the render-only geoms, left out of the physics model.
+    #[serde(default = "default_visual_class")]
+    pub visual_class: String,
+}
+
+fn default_visual_class() -> String {
+    "visual".into()
 }
 
 #[derive(Debug, Clone, Deserialize)]

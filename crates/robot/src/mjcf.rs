@@ -82,6 +82,47 @@ pub fn compose(config: &RobotConfig, bare_mjcf: &str, asset_dir: &Path) -> Resul
     Ok(xml)
 }
 
+/// The composed MJCF without the geoms of `visual_class` and the meshes only they used: the same
+/// bodies, inertias, collision geometry and actuators, for simulation without rendering. (The G1's
+/// visual meshes are 70 MB of model buffer; a batch of simulated robots each holding a copy would not
+/// fit in memory.)
+pub fn strip_visuals(composed: &str, visual_class: &str) -> String {
+    let class = format!("class=\"{visual_class}\"");
+    let mut kept = String::with_capacity(composed.len());
+    let mut rest = composed;
+    while let Some(start) = rest.find("<geom") {
+        kept.push_str(&rest[..start]);
+        let Some(len) = rest[start..].find('>') else { break };
+        let tag = &rest[start..start + len + 1];
+        if !(tag.ends_with("/>") && tag.contains(&class)) {
+            kept.push_str(tag);
+        }
+        rest = &rest[start + len + 1..];
+    }
+    kept.push_str(rest);
+
+    let used: Vec<String> = kept
+        .match_indices("<geom")
+        .filter_map(|(i, _)| {
+            let tag = &kept[i..i + kept[i..].find('>')? + 1];
+            attribute_value(tag, "mesh").map(str::to_owned)
+        })
+        .collect();
+    let mut out = String::with_capacity(kept.len());
+    let mut rest = kept.as_str();
+    while let Some(start) = rest.find("<mesh ") {
+        out.push_str(&rest[..start]);
+        let Some(len) = rest[start..].find("/>") else { break };
+        let tag = &rest[start..start + len + 2];
+        if attribute_value(tag, "name").is_some_and(|name| used.iter().any(|u| u == name)) {
+            out.push_str(tag);
+        }
+        rest = &rest[start + len + 2..];
+    }
+    out.push_str(rest);
+    out
+}
+
 /// Shortest text that parses back to the same `f64`.
 fn fmt_num(x: f64) -> String {
     format!("{x:?}")

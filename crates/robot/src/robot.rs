@@ -181,6 +181,14 @@ impl Robot {
         &self.model
     }
 
+    /// Compiles the model without its visual geometry (every geom of the config's `visual_class`, and the meshes only they used): same
+    /// dynamics and collisions, a fraction of the memory. The tracking environment simulates this.
+    pub fn compile_physics_model(&self) -> Result<MjModel, RobotError> {
+        let mjcf = crate::mjcf::strip_visuals(&self.mjcf, &self.config.model.visual_class);
+        MjModel::from_xml_string(&mjcf)
+            .map_err(|e| RobotError::Compile { robot: self.name().to_owned(), message: e.to_string() })
+    }
+
     /// The composed MJCF the model was compiled from.
     pub fn mjcf(&self) -> &str {
         &self.mjcf

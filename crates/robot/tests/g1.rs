@@ -249,3 +249,25 @@ fn the_default_pose_has_no_self_collision_and_a_crossed_arm_does() {
     let pairs = kin.self_collisions();
     assert!(!pairs.is_empty(), "a crossed arm must touch the torso");
 }
+
+#[test]
+fn the_physics_model_keeps_the_dynamics_and_drops_the_meshes() {
+    let robot = g1();
+    let full = robot.model();
+    let physics = robot.compile_physics_model().unwrap();
+    let (f, p) = (full.ffi(), physics.ffi());
+    assert_eq!((p.nq, p.nv, p.nu, p.nbody, p.njnt), (f.nq, f.nv, f.nu, f.nbody, f.njnt));
+    assert_eq!(p.nmesh, 0);
+    assert_eq!(physics.body_mass(), full.body_mass());
+    assert_eq!(physics.body_inertia(), full.body_inertia());
+    assert_eq!(physics.body_ipos(), full.body_ipos());
+    assert_eq!(physics.actuator_gainprm(), full.actuator_gainprm());
+    let collides = |m: &mujoco_rs::prelude::MjModel| -> Vec<[f64; 3]> {
+        (0..m.ffi().ngeom as usize)
+            .filter(|&g| m.geom_contype()[g] != 0 || m.geom_conaffinity()[g] != 0)
+            .map(|g| m.geom_size()[g])
+            .collect()
+    };
+    assert_eq!(collides(&physics), collides(full));
+    assert!(p.nbuffer * 20 < f.nbuffer, "physics model {} bytes, full {}", p.nbuffer, f.nbuffer);
+}

@@ -1,0 +1,376 @@
+//! The environment's configuration, as typed data. Every field has the published default (the seed
+//! paper's where it defines one, BeyondMimic/mjlab's otherwise), so an empty TOML file is a valid
+//! config; `EnvConfig::beyond_mimic()` selects BeyondMimic's observation and reward sets together.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::TrackError;
+
+/// Which observation set the actor and critic see.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObservationSet {
+    /// The seed paper's: root-relative poses and velocities of every link, per-link tracking
+    /// errors, the previous action; the critic adds the reference link poses.
+    Seed,
+    /// BeyondMimic's 160-dimensional actor / 286-dimensional critic.
+    BeyondMimic,
+}
+
+/// Which reward the environment pays.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RewardSet {
+    Seed,
+    BeyondMimic,
+}
+
+/// The frame the seed's "root-relative" quantities are expressed in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RootFrame {
+    /// Origin at the pelvis, rotated by the pelvis's heading (yaw) only, as in DeepMimic: the
+    /// pelvis's tilt stays observable and rewarded.
+    Heading,
+    /// The full pelvis frame: the pelvis's own orientation is the identity by construction.
+    Pelvis,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    pub observations: ObservationSet,
+    pub reward: RewardSet,
+    pub root_frame: RootFrame,
+    /// Physics steps per control step (200 Hz physics, 50 Hz control).
+    pub decimation: usize,
+    /// Truncation: an episode ends after this long even without a failure.
+    pub episode_secs: f64,
+    pub seed_reward: SeedReward,
+    pub beyond_mimic_reward: BeyondMimicReward,
+    pub noise: NoiseConfig,
+    pub init: InitNoise,
+    pub termination: Termination,
+    pub sampling: Sampling,
+    pub randomization: Randomization,
+    /// Masses added to bodies, e.g. 0.5 kg in a hand (the seed's loaded experiments).
+    pub payload: Vec<Payload>,
+    /// Pairs of body groups (or body names) whose contact the seed's contact penalty counts.
+    pub forbidden_contacts: Vec<[String; 2]>,
+    /// Bodies whose floor or self contact BeyondMimic's undesired-contact penalty ignores.
+    pub contact_exempt_bodies: Vec<String>,
+    /// A contact counts when its normal force exceeds this.
+    pub contact_force_threshold_n: f64,
+    /// Seed of every random draw; instance `i` draws from its own stream.
+    pub seed: u64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            observations: ObservationSet::Seed,
+            reward: RewardSet::Seed,
+            root_frame: RootFrame::Heading,
+            decimation: 4,
+            episode_secs: 10.0,
+            seed_reward: SeedReward::default(),
+            beyond_mimic_reward: BeyondMimicReward::default(),
+            noise: NoiseConfig::default(),
+            init: InitNoise::default(),
+            termination: Termination::default(),
+            sampling: Sampling::default(),
+            randomization: Randomization::default(),
+            payload: Vec::new(),
+            forbidden_contacts: vec![
+                ["arms".into(), "trunk".into()],
+                ["arms".into(), "legs".into()],
+                ["left_leg".into(), "right_leg".into()],
+                ["left_arm".into(), "right_arm".into()],
+            ],
+            contact_exempt_bodies: vec![
+                "left_ankle_roll_link".into(),
+                "right_ankle_roll_link".into(),
+                "left_wrist_yaw_link".into(),
+                "right_wrist_yaw_link".into(),
+            ],
+            contact_force_threshold_n: 1.0,
+            seed: 0,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// BeyondMimic's observation and reward sets, everything else as the default.
+    pub fn beyond_mimic() -> Self {
+        Self { observations: ObservationSet::BeyondMimic, reward: RewardSet::BeyondMimic, ..Self::default() }
+    }
+
+    /// For evaluation and tests: no observation noise, no start noise, no randomization, no pushes.
+    pub fn without_noise(mut self) -> Self {
+        self.noise.enabled = false;
+        self.init = InitNoise::none();
+        self.randomization = Randomization::none();
+        self
+    }
+
+    /// Reads a TOML file; unknown keys are errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, TrackError> {
+        toml::from_str(text).map_err(|e| TrackError::Config { origin: origin.to_owned(), message: e.to_string() })
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+}
+
+/// The seed paper's reward: `r = w_p r_p + w_v r_v + w_e r_e + w_c r_c − r_limit − r_smooth −
+/// r_contact`, each `r_x = exp(−α_x · squared error)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SeedReward {
+    pub w_pose: f64,
+    pub w_velocity: f64,
+    pub w_end_effector: f64,
+    pub w_com: f64,
+    pub alpha_pose: f64,
+    pub alpha_velocity: f64,
+    pub alpha_end_effector: f64,
+    pub alpha_com: f64,
+    pub w_limit: f64,
+    pub w_smooth: f64,
+    pub w_contact: f64,
+}
+
+impl Default for SeedReward {
+    fn default() -> Self {
+        Self {
+            w_pose: 0.65,
+            w_velocity: 0.1,
+            w_end_effector: 0.15,
+            w_com: 0.1,
+            alpha_pose: 2.0,
+            alpha_velocity: 0.1,
+            alpha_end_effector: 40.0,
+            alpha_com: 10.0,
+            w_limit: 1.0,
+            w_smooth: 0.1,
+            w_contact: 0.1,
+        }
+    }
+}
+
+/// BeyondMimic's reward: `exp(−error/σ²)` terms plus penalties, each weighted, the sum times the
+/// control step (as mjlab's reward manager does).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BeyondMimicReward {
+    pub w_anchor_pos: f64,
+    pub sigma_anchor_pos_m: f64,
+    pub w_anchor_ori: f64,
+    pub sigma_anchor_ori_rad: f64,
+    pub w_body_pos: f64,
+    pub sigma_body_pos_m: f64,
+    pub w_body_ori: f64,
+    pub sigma_body_ori_rad: f64,
+    pub w_body_lin_vel: f64,
+    pub sigma_body_lin_vel: f64,
+    pub w_body_ang_vel: f64,
+    pub sigma_body_ang_vel: f64,
+    pub w_action_rate: f64,
+    pub w_joint_limit: f64,
+    pub w_undesired_contacts: f64,
+    /// Multiply the weighted sum by the control step (mjlab: yes).
+    pub scale_by_dt: bool,
+}
+
+impl Default for BeyondMimicReward {
+    // BeyondMimic's σ for angular velocity is the literal 3.14, not π.
+    #[allow(clippy::approx_constant)]
+    fn default() -> Self {
+        Self {
+            w_anchor_pos: 0.5,
+            sigma_anchor_pos_m: 0.3,
+            w_anchor_ori: 0.5,
+            sigma_anchor_ori_rad: 0.4,
+            w_body_pos: 1.0,
+            sigma_body_pos_m: 0.3,
+            w_body_ori: 1.0,
+            sigma_body_ori_rad: 0.4,
+            w_body_lin_vel: 1.0,
+            sigma_body_lin_vel: 1.0,
+            w_body_ang_vel: 1.0,
+            sigma_body_ang_vel: 3.14,
+            w_action_rate: -0.1,
+            w_joint_limit: -10.0,
+            w_undesired_contacts: -0.1,
+            scale_by_dt: true,
+        }
+    }
+}
+
+/// Uniform observation noise, half-widths per term name (see the observation layouts for the
+/// names). Missing terms take the set's default; `enabled = false` turns all noise off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseConfig {
+    pub enabled: bool,
+    pub terms: BTreeMap<String, f64>,
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        Self { enabled: true, terms: BTreeMap::new() }
+    }
+}
+
+/// Reference state initialization noise (BeyondMimic's ranges): uniform half-widths.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitNoise {
+    /// x, y, z of the root, metres.
+    pub root_pos_m: [f64; 3],
+    /// Roll, pitch, yaw of the root, radians.
+    pub root_rot_rad: [f64; 3],
+    pub joint_pos_rad: f64,
+    /// Root linear velocity x, y, z (m/s) and angular roll, pitch, yaw rates (rad/s).
+    pub root_lin_vel: [f64; 3],
+    pub root_ang_vel: [f64; 3],
+}
+
+impl Default for InitNoise {
+    fn default() -> Self {
+        Self {
+            root_pos_m: [0.05, 0.05, 0.01],
+            root_rot_rad: [0.1, 0.1, 0.2],
+            joint_pos_rad: 0.1,
+            root_lin_vel: [0.5, 0.5, 0.2],
+            root_ang_vel: [0.52, 0.52, 0.78],
+        }
+    }
+}
+
+impl InitNoise {
+    pub fn none() -> Self {
+        Self {
+            root_pos_m: [0.0; 3],
+            root_rot_rad: [0.0; 3],
+            joint_pos_rad: 0.0,
+            root_lin_vel: [0.0; 3],
+            root_ang_vel: [0.0; 3],
+        }
+    }
+}
+
+/// Early termination on large deviation from the reference (BeyondMimic's thresholds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Termination {
+    /// |reference anchor height − anchor height|, metres (`None`: never).
+    pub anchor_height_m: Option<f64>,
+    /// |z of gravity in the reference anchor frame − z of gravity in the anchor frame|.
+    pub anchor_tilt: Option<f64>,
+    /// Any end effector's |reference height − height|, metres.
+    pub end_effector_height_m: Option<f64>,
+}
+
+impl Default for Termination {
+    fn default() -> Self {
+        Self { anchor_height_m: Some(0.25), anchor_tilt: Some(0.8), end_effector_height_m: Some(0.25) }
+    }
+}
+
+/// Failure-adaptive start sampling: the reference is cut into bins (per clip), each bin's failure
+/// rate is an exponential moving average, and starts are drawn with `p ∝ smoothed failure +
+/// uniform_ratio / bins`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sampling {
+    /// Every episode starts at the reference's first frame (evaluation).
+    pub from_start: bool,
+    pub adaptive: bool,
+    pub bin_secs: f64,
+    /// EMA rate of the per-bin failure counts.
+    pub alpha: f64,
+    pub uniform_ratio: f64,
+    /// A failure in bin `b` also raises bins `b−1 … b−k` by `λ^j` (start a little before it).
+    pub kernel_size: usize,
+    pub kernel_lambda: f64,
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Self {
+            from_start: false,
+            adaptive: true,
+            bin_secs: 1.0,
+            alpha: 0.001,
+            uniform_ratio: 0.1,
+            kernel_size: 1,
+            kernel_lambda: 0.8,
+        }
+    }
+}
+
+/// Domain randomization, drawn per instance when the environment is built (pushes: during
+/// episodes). `None` turns a term off. Ranges are BeyondMimic's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Randomization {
+    /// Sliding friction of the floor and feet, uniform in `[lo, hi]`.
+    pub friction: Option<[f64; 2]>,
+    /// Coefficient of restitution of floor contacts, uniform in `[lo, hi]` (mapped onto MuJoCo's
+    /// contact damping ratio).
+    pub restitution: Option<[f64; 2]>,
+    /// Per-joint offset of the nominal (default) position, in actions and observations, ± radians.
+    pub joint_offset_rad: Option<f64>,
+    /// Torso centre-of-mass shift, ± metres per axis.
+    pub torso_com_m: Option<[f64; 3]>,
+    pub push: Option<Push>,
+}
+
+impl Default for Randomization {
+    fn default() -> Self {
+        Self {
+            friction: Some([0.3, 1.6]),
+            restitution: Some([0.0, 0.5]),
+            joint_offset_rad: Some(0.01),
+            torso_com_m: Some([0.025, 0.05, 0.05]),
+            push: Some(Push::default()),
+        }
+    }
+}
+
+impl Randomization {
+    pub fn none() -> Self {
+        Self { friction: None, restitution: None, joint_offset_rad: None, torso_com_m: None, push: None }
+    }
+}
+
+/// Random velocity pushes of the root.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Push {
+    /// Time between pushes, uniform in `[lo, hi]` seconds.
+    pub interval_secs: [f64; 2],
+    /// Added root linear velocity, ± m/s per axis.
+    pub lin_vel: [f64; 3],
+    /// Added root angular velocity (roll, pitch, yaw rates), ± rad/s.
+    pub ang_vel: [f64; 3],
+}
+
+impl Default for Push {
+    fn default() -> Self {
+        Self { interval_secs: [1.0, 3.0], lin_vel: [0.5, 0.5, 0.2], ang_vel: [0.52, 0.52, 0.78] }
+    }
+}
+
+/// A point mass added at a body's centre of mass (its inertia about that point is unchanged).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Payload {
+    /// An end-effector role (`right_hand`) or a body name.
+    pub body: String,
+    pub mass_kg: f64,
+}

@@ -1,0 +1,40 @@
+//! The motion-tracking environment of understudy: many robots in MuJoCo, each following a reference
+//! motion, producing the observations and rewards a tracking policy learns from.
+//!
+//! * [`TrackingReference`] — a robot motion (or stitched sequence) at the control rate, with every
+//!   body's pose and velocity derived once.
+//! * [`TrackingEnv`] — N instances stepped in parallel (rayon): PD position targets
+//!   `nominal + scale · action`, `decimation` physics steps per control step, the seed paper's or
+//!   BeyondMimic's observations and rewards ([`EnvConfig`]), reference state initialization,
+//!   failure-adaptive start sampling, termination vs truncation ([`Done`]), domain randomization,
+//!   payloads, and reset-and-count of diverged instances.
+//! * [`bench`] — the environment's throughput against raw `mj_step` on the same scene and threads.
+//!
+//! Every observation, reward and termination term reads a plain [`Snapshot`], so each is tested on
+//! hand-made states without physics.
+
+#![cfg_attr(not(test), deny(clippy::unwrap_used))]
+
+pub mod bench;
+mod config;
+mod env;
+mod error;
+pub mod geometry;
+mod observation;
+mod randomize;
+mod reference;
+pub mod reward;
+mod sampler;
+mod task;
+
+pub use config::{
+    BeyondMimicReward, EnvConfig, InitNoise, NoiseConfig, ObservationSet, Payload, Push, Randomization, RewardSet,
+    RootFrame, Sampling, SeedReward, Termination,
+};
+pub use env::{Done, EpisodeRecord, Failure, METRICS, PhaseTimes, TrackingEnv, Truncation, observation_set_name};
+pub use error::TrackError;
+pub use observation::{ObsContext, ObsTerm, ObservationLayout};
+pub use randomize::damping_ratio_for_restitution;
+pub use reference::{Bodies, BodyBuffer, ReferenceClip, TrackingReference};
+pub use sampler::StartSampler;
+pub use task::{RootRelative, Snapshot, TaskSpec, reanchor};

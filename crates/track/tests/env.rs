@@ -1,0 +1,370 @@
+//! The tracking environment on the G1: dimensions, hand-computed rewards on known states, episodes,
+//! randomization, robustness and determinism.
+
+use std::sync::Arc;
+
+use mujoco_rs::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use understudy_motion::{Fps, Quat, Vec3};
+use understudy_robot::Robot;
+use understudy_track::{Done, EnvConfig, Failure, Payload, Randomization, TrackingEnv, TrackingReference, Truncation};
+
+fn g1() -> Robot {
+    Robot::from_name("g1").unwrap_or_else(|e| panic!("{e}\nhint: {}", e.hint()))
+}
+
+fn standing(robot: &Robot, secs: f64) -> Arc<TrackingReference> {
+    Arc::new(TrackingReference::standing(robot, secs, Fps::new(50.0).unwrap()).unwrap())
+}
+
+fn quiet(config: EnvConfig) -> EnvConfig {
+    EnvConfig {
+        sampling: understudy_track::Sampling { from_start: true, ..Default::default() },
+        ..config.without_noise()
+    }
+}
+
+#[test]
+fn observation_dimensions_of_both_sets() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let seed = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::default()), 2).unwrap();
+    // 30 links × (3 + 4 + 3 + 3 + 3 + 3) + 29; critic 30 × (3 + 4 + 3 + 3 + 3 + 4 + 3 + 3).
+    assert_eq!((seed.actor_dim(), seed.critic_dim(), seed.action_dim()), (599, 780, 29));
+    assert_eq!(seed.actor_obs().len(), 2 * 599);
+    let bm = TrackingEnv::new(&robot, reference, quiet(EnvConfig::beyond_mimic()), 2).unwrap();
+    assert_eq!((bm.actor_dim(), bm.critic_dim()), (160, 286));
+    let names = bm.actor_layout().names(bm.spec());
+    assert_eq!(names.len(), 160);
+    assert_eq!(names[0], "command[0]");
+    assert_eq!(names[58], "motion_anchor_pos_b[0]");
+}
+
+#[test]
+fn matching_the_reference_gives_zero_errors_and_the_maximal_reward() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let mut env = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::default()), 1).unwrap();
+    let obs = env.actor_obs().to_vec();
+    let n = 30;
+    // body_pos_error and body_ori_error follow pos, quat, lin vel, ang vel.
+    let errors = &obs[n * 13..n * 19];
+    assert!(errors.iter().all(|e| e.abs() < 1e-6), "max error {}", errors.iter().fold(0f32, |m, e| m.max(e.abs())));
+    let terms = env.evaluate(0);
+    for (name, v) in ["pose", "velocity", "end_effector", "com"].iter().zip(&terms.values) {
+        assert!((v - 1.0).abs() < 1e-9, "{name} = {v}");
+    }
+    assert!((terms.total - 1.0).abs() < 1e-9, "seed reward {} of a maximum of 1", terms.total);
+
+    let mut bm = TrackingEnv::new(&robot, reference, quiet(EnvConfig::beyond_mimic()), 1).unwrap();
+    let terms = bm.evaluate(0);
+    assert!((terms.total - 5.0 * 0.02).abs() < 1e-9, "BeyondMimic reward {} (max 5 · dt)", terms.total);
+    let anchor = &bm.actor_obs()[58..67];
+    let expected = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0];
+    for (a, e) in anchor.iter().zip(expected) {
+        assert!((a - e).abs() < 1e-6, "anchor terms {anchor:?}");
+    }
+}
+
+/// The reference's first frame as MuJoCo state.
+fn reference_state(robot: &Robot, reference: &TrackingReference) -> (Vec<f64>, Vec<f64>) {
+    let mut qpos = vec![0.0; robot.nq()];
+    qpos[..3].copy_from_slice(reference.root_pos(0).as_slice());
+    let q = reference.root_quat(0).into_inner();
+    qpos[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+    for (j, joint) in robot.joints().iter().enumerate() {
+        qpos[joint.qpos_index] = reference.joint_pos(0)[j];
+    }
+    (qpos, vec![0.0; robot.nv()])
+}
+
+#[test]
+fn known_perturbations_give_the_hand_computed_rewards() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let (qpos0, qvel0) = reference_state(&robot, &reference);
+    let mut seed = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::default()), 1).unwrap();
+    let mut bm = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::beyond_mimic()), 1).unwrap();
+    let dt = 0.02;
+    let bm_total = |anchor_pos: f64, anchor_ori: f64, body_lin_vel: f64| {
+        dt * (0.5 * anchor_pos + 0.5 * anchor_ori + 1.0 + 1.0 + body_lin_vel + 1.0)
+    };
+
+    // 1. The whole robot 0.1 m to the side: root-relative terms unchanged; BeyondMimic's anchor
+    //    position error is 0.1 m, its re-anchored body terms are unchanged.
+    let mut qpos = qpos0.clone();
+    qpos[1] += 0.1;
+    seed.set_state(0, &qpos, &qvel0);
+    assert!((seed.evaluate(0).total - 1.0).abs() < 1e-9);
+    bm.set_state(0, &qpos, &qvel0);
+    let expected = bm_total((-0.01f64 / 0.09).exp(), 1.0, 1.0);
+    assert!((bm.evaluate(0).total - expected).abs() < 1e-9, "{} vs {expected}", bm.evaluate(0).total);
+
+    // 2. A joint 0.1 rad past its upper limit: the seed's limit penalty is 0.1² · w_limit.
+    let knee = robot.joints().iter().position(|j| j.name == "left_knee_joint").unwrap();
+    let mut qpos = qpos0.clone();
+    qpos[robot.joints()[knee].qpos_index] = robot.joints()[knee].range_rad[1] + 0.1;
+    seed.set_state(0, &qpos, &qvel0);
+    let terms = seed.evaluate(0);
+    assert!((terms.values[4] - 0.01).abs() < 1e-9, "limit penalty {}", terms.values[4]);
+
+    // 3. The whole robot moving at 0.5 m/s: angular velocities unchanged (seed 1.0); BeyondMimic's
+    //    linear-velocity term is exp(−0.25 / 1²).
+    let mut qvel = qvel0.clone();
+    qvel[0] = 0.3;
+    qvel[1] = 0.4;
+    seed.set_state(0, &qpos0, &qvel);
+    assert!((seed.evaluate(0).total - 1.0).abs() < 1e-9);
+    bm.set_state(0, &qpos0, &qvel);
+    let terms = bm.evaluate(0);
+    assert!((terms.values[4] - (-0.25f64).exp()).abs() < 1e-9, "lin vel term {}", terms.values[4]);
+    assert!((terms.total - bm_total(1.0, 1.0, (-0.25f64).exp())).abs() < 1e-9);
+
+    // 4. The whole robot pitched by φ about its pelvis: each of the 30 link orientations is off by
+    //    φ in the heading frame, so r_p = exp(−α_p · 30 φ²); BeyondMimic's anchor orientation error
+    //    is φ.
+    let phi: f64 = 0.05;
+    let tilt = Quat::from_axis_angle(&Vec3::y_axis(), phi);
+    let mut qpos = qpos0.clone();
+    let root = tilt * reference.root_quat(0);
+    let q = root.into_inner();
+    qpos[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+    seed.set_state(0, &qpos, &qvel0);
+    let pose = seed.evaluate(0).values[0];
+    assert!((pose - (-2.0 * 30.0 * phi * phi).exp()).abs() < 1e-9, "pose term {pose}");
+    bm.set_state(0, &qpos, &qvel0);
+    let ori = bm.evaluate(0).values[1];
+    assert!((ori - (-phi * phi / 0.16).exp()).abs() < 1e-9, "anchor ori term {ori}");
+}
+
+#[test]
+fn observation_noise_touches_the_actor_only_and_stays_within_its_width() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let clean = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::beyond_mimic()), 1).unwrap();
+    let mut noisy_config = quiet(EnvConfig::beyond_mimic());
+    noisy_config.noise.enabled = true;
+    let noisy = TrackingEnv::new(&robot, reference, noisy_config, 1).unwrap();
+    assert_eq!(clean.critic_obs(), noisy.critic_obs());
+    let widths: Vec<(usize, f64)> = noisy
+        .actor_layout()
+        .terms
+        .iter()
+        .zip(&noisy.actor_layout().noise)
+        .map(|(t, n)| (t.dim(noisy.spec()), *n))
+        .collect();
+    let mut at = 0;
+    let mut moved = 0;
+    for (dim, width) in widths {
+        for k in at..at + dim {
+            let d = (noisy.actor_obs()[k] - clean.actor_obs()[k]).abs() as f64;
+            assert!(d <= width + 1e-6, "dimension {k}: noise {d} > {width}");
+            moved += usize::from(d > 0.0);
+        }
+        at += dim;
+    }
+    assert!(moved > 60, "only {moved} dimensions had noise");
+}
+
+#[test]
+fn zero_action_standing_holds_the_default_pose_until_the_ankles_give() {
+    let robot = g1();
+    let reference = standing(&robot, 12.0);
+    let mut env = TrackingEnv::new(&robot, reference, quiet(EnvConfig::default()), 1).unwrap();
+    let actions = vec![0.0f32; 29];
+    let mut steps = 0;
+    let mut max_joint_error = 0.0f64;
+    while !env.dones()[0].is_done() && steps < 600 {
+        env.step(&actions);
+        steps += 1;
+        if steps <= 25 {
+            max_joint_error = max_joint_error.max(env.metrics()[1] as f64);
+        }
+    }
+    eprintln!("zero-action standing: {steps} steps ({:.2} s), end {:?}", steps as f64 * 0.02, env.dones()[0]);
+    assert!(max_joint_error < 0.1, "mean joint error {max_joint_error} rad in the first 0.5 s");
+    assert!(steps >= 40, "fell after {steps} steps");
+}
+
+#[test]
+fn random_actions_terminate_and_reset_cleanly() {
+    let robot = g1();
+    let reference = standing(&robot, 10.0);
+    let mut env = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::default()), 4).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let (qpos0, _) = reference_state(&robot, &reference);
+    let mut terminated = 0;
+    for _ in 0..300 {
+        let actions: Vec<f32> = (0..4 * 29).map(|_| rng.gen_range(-3.0..3.0)).collect();
+        env.step(&actions);
+        for i in 0..4 {
+            if let Done::Terminated(failure) = env.dones()[i] {
+                assert_ne!(failure, Failure::Diverged);
+                terminated += 1;
+                // Reset to the reference's first frame, exactly (no start noise in this config).
+                assert_eq!(env.frame(i), 0);
+                for (a, b) in env.qpos(i).iter().zip(&qpos0) {
+                    assert!((a - b).abs() < 1e-12);
+                }
+                assert!(env.actor_obs()[i * 599..(i + 1) * 599].iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+    let episodes = env.take_finished_episodes();
+    assert!(terminated >= 4, "{terminated} terminations");
+    assert_eq!(episodes.iter().filter(|e| matches!(e.end, Done::Terminated(_))).count(), terminated);
+    assert!(episodes.iter().all(|e| e.length > 0 && e.length < 300));
+    assert_eq!(env.divergences(), 0);
+}
+
+#[test]
+fn episodes_truncate_at_the_time_limit_and_at_the_end_of_the_reference() {
+    let robot = g1();
+    let mut config = quiet(EnvConfig::default());
+    config.termination =
+        understudy_track::Termination { anchor_height_m: None, anchor_tilt: None, end_effector_height_m: None };
+    config.episode_secs = 0.5;
+    let mut env = TrackingEnv::new(&robot, standing(&robot, 2.0), config.clone(), 1).unwrap();
+    for _ in 0..25 {
+        env.step(&[0.0; 29]);
+    }
+    assert_eq!(env.dones()[0], Done::Truncated(Truncation::TimeLimit));
+    config.episode_secs = 10.0;
+    let mut env = TrackingEnv::new(&robot, standing(&robot, 1.0), config, 1).unwrap();
+    for _ in 0..49 {
+        env.step(&[0.0; 29]);
+    }
+    assert_eq!(env.dones()[0], Done::Truncated(Truncation::EndOfReference));
+}
+
+#[test]
+fn the_physics_is_exactly_mj_step() {
+    let robot = g1();
+    let reference = standing(&robot, 4.0);
+    let mut env = TrackingEnv::new(&robot, reference.clone(), quiet(EnvConfig::default()), 1).unwrap();
+    let model = robot.compile_physics_model().unwrap();
+    let mut data = MjData::new(&model);
+    let (qpos0, _) = reference_state(&robot, &reference);
+    data.qpos_mut().copy_from_slice(&qpos0);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..40 {
+        let action: Vec<f32> = (0..29).map(|_| rng.gen_range(-0.5..0.5)).collect();
+        for (j, joint) in robot.joints().iter().enumerate() {
+            data.ctrl_mut()[j] = joint.default_rad + joint.action_scale * f64::from(action[j]);
+        }
+        for _ in 0..4 {
+            data.step();
+        }
+        env.step(&action);
+        assert_eq!(env.qpos(0), data.qpos(), "qpos differs after a control step");
+    }
+}
+
+#[test]
+fn a_diverged_instance_is_reset_and_counted_and_the_others_do_not_notice() {
+    let robot = g1();
+    let reference = standing(&robot, 4.0);
+    let config = quiet(EnvConfig::default());
+    let mut clean = TrackingEnv::new(&robot, reference.clone(), config.clone(), 3).unwrap();
+    let mut poisoned = TrackingEnv::new(&robot, reference.clone(), config, 3).unwrap();
+    let actions = vec![0.0f32; 3 * 29];
+    for _ in 0..5 {
+        clean.step(&actions);
+        poisoned.step(&actions);
+    }
+    let mut qvel = poisoned.qvel(1).to_vec();
+    qvel[0] = f64::NAN;
+    let qpos = poisoned.qpos(1).to_vec();
+    poisoned.set_state(1, &qpos, &qvel);
+    clean.step(&actions);
+    poisoned.step(&actions);
+    assert_eq!(poisoned.dones()[1], Done::Terminated(Failure::Diverged));
+    assert_eq!(poisoned.divergences(), 1);
+    assert!(poisoned.actor_obs().iter().all(|x| x.is_finite()));
+    assert_eq!(poisoned.rewards()[1], 0.0);
+    for _ in 0..10 {
+        clean.step(&actions);
+        poisoned.step(&actions);
+    }
+    for i in [0, 2] {
+        assert_eq!(clean.qpos(i), poisoned.qpos(i));
+    }
+    assert!(poisoned.qpos(1).iter().all(|x| x.is_finite()));
+}
+
+#[test]
+fn randomization_and_payload_reach_each_instance_model() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let mut config = quiet(EnvConfig::default());
+    config.randomization = Randomization::default();
+    config.payload = vec![Payload { body: "right_hand".into(), mass_kg: 0.5 }];
+    let env = TrackingEnv::new(&robot, reference.clone(), config, 8).unwrap();
+    let base = robot.compile_physics_model().unwrap();
+    let floor = base.name_to_id(MjtObjBase::mjOBJ_GEOM, "floor").unwrap();
+    let hand = robot.end_effector("right_hand").unwrap() + 1;
+    let torso = robot.body_index("torso_link").unwrap() + 1;
+    let mut frictions = Vec::new();
+    for i in 0..8 {
+        let model = env.model(i);
+        let mu = model.geom_friction()[floor][0];
+        assert!((0.3..=1.6).contains(&mu), "friction {mu}");
+        frictions.push(mu);
+        let zeta = model.geom_solref()[floor][1];
+        assert!((understudy_track::damping_ratio_for_restitution(0.5)..=1.0).contains(&zeta), "damping ratio {zeta}");
+        assert!((model.body_mass()[hand] - base.body_mass()[hand] - 0.5).abs() < 1e-12);
+        let shift: Vec<f64> = (0..3).map(|k| model.body_ipos()[torso][k] - base.body_ipos()[torso][k]).collect();
+        assert!(shift[0].abs() <= 0.025 && shift[1].abs() <= 0.05 && shift[2].abs() <= 0.05, "{shift:?}");
+        assert!((model.body_subtreemass()[0] - base.body_subtreemass()[0] - 0.5).abs() < 1e-9);
+    }
+    frictions.sort_by(f64::total_cmp);
+    frictions.dedup();
+    assert_eq!(frictions.len(), 8, "each instance draws its own friction");
+}
+
+/// Bit patterns of everything a learner sees over a rollout with noise, randomization and pushes on.
+fn rollout_fingerprint(robot: &Robot, reference: Arc<TrackingReference>, threads: usize) -> Vec<u32> {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut config = EnvConfig { seed: 11, ..Default::default() };
+        config.randomization.push = Some(understudy_track::Push { interval_secs: [0.1, 0.3], ..Default::default() });
+        let mut env = TrackingEnv::new(robot, reference, config, 6).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut bits = Vec::new();
+        for _ in 0..60 {
+            let actions: Vec<f32> = (0..6 * 29).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            env.step(&actions);
+            bits.extend(env.actor_obs().iter().chain(env.critic_obs()).chain(env.rewards()).map(|x| x.to_bits()));
+        }
+        bits
+    })
+}
+
+#[test]
+fn same_seed_same_rollout_whatever_the_thread_count() {
+    let robot = g1();
+    let reference = standing(&robot, 3.0);
+    let one = rollout_fingerprint(&robot, reference.clone(), 1);
+    let two = rollout_fingerprint(&robot, reference.clone(), 2);
+    assert!(one == two, "rollouts differ between 1 and 2 threads");
+    let hash = one.iter().fold(0xcbf29ce484222325u64, |h, &x| (h ^ u64::from(x)).wrapping_mul(0x100000001b3));
+    insta::assert_snapshot!("rollout_fnv1a", format!("{hash:016x}"));
+}
+
+#[test]
+fn clips_of_a_sequence_get_their_own_sampling_bins() {
+    let robot = g1();
+    let fps = Fps::new(50.0).unwrap();
+    let standing = TrackingReference::standing(&robot, 5.0, fps).unwrap();
+    let clips = [
+        understudy_track::ReferenceClip { name: "first".into(), start: 0, end: 125 },
+        understudy_track::ReferenceClip { name: "second".into(), start: 125, end: 250 },
+    ];
+    let reference = Arc::new(TrackingReference::new(&robot, standing.motion(), &clips, fps).unwrap());
+    let env = TrackingEnv::new(&robot, reference, EnvConfig::default(), 4).unwrap();
+    // 125 frames = 2.5 s → 3 bins per clip (the last one ends one frame early: frame 249 cannot start).
+    assert_eq!(env.sampler().bin_count(), 6);
+    let stats = env.sampler().clip_stats();
+    assert_eq!(stats.iter().map(|s| s.1).sum::<u64>(), 4);
+}
