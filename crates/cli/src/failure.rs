@@ -26,4 +26,10 @@ impl From<RobotError> for Failure {
     }
 }
 
+impl From<understudy_track::TrackError> for Failure {
+    fn from(e: understudy_track::TrackError) -> Self {
+        Self { hint: e.hint(), message: e.to_string() }
+    }
+}
+
 pub type Outcome = Result<(), Failure>;

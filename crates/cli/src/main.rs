@@ -5,6 +5,7 @@
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
+mod bench_cmd;
 mod convert;
 mod demo;
 mod failure;
@@ -121,11 +122,40 @@ enum Command {
         #[command(flatten)]
         read: ReadArgs,
     },
+    /// Measure throughput against its floor.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
     /// Run the built-in example end to end and write its outputs to a folder.
     Demo {
         /// Where the outputs go.
         #[arg(short, long, default_value = "understudy-demo")]
         output: PathBuf,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum BenchCommand {
+    /// Tracking-environment steps/s vs raw `mj_step` on the same scene and threads.
+    Env {
+        #[arg(long, default_value = "g1")]
+        robot: String,
+        /// Parallel instances.
+        #[arg(long, default_value_t = 64)]
+        envs: usize,
+        /// Control steps to time (after a tenth as many to warm up).
+        #[arg(long, default_value_t = 500)]
+        steps: usize,
+        /// Worker threads (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Environment config (TOML; default: the seed's task with BeyondMimic's randomization).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -225,6 +255,9 @@ fn main() -> ExitCode {
                 json,
                 read: &read,
             })
+        }
+        Command::Bench { command: BenchCommand::Env { robot, envs, steps, threads, config, json } } => {
+            bench_cmd::env(&bench_cmd::EnvArgs { robot, envs, steps, threads, config, json })
         }
         Command::Demo { output } => demo::run(&output),
     };

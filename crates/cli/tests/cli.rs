@@ -288,3 +288,19 @@ fn retarget_a_folder_reports_failures_and_writes_the_rest() {
     assert_eq!(walk["report"]["preset"], "motionbuilder");
     assert!(walk["report"]["max_speed_to_limit"].as_f64().unwrap() <= 1.0 + 1e-9);
 }
+
+#[test]
+fn bench_env_reports_env_and_raw_physics_throughput() {
+    let out = ok(&["bench", "env", "--envs", "4", "--steps", "20", "--threads", "1", "--json"]);
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for key in ["env_steps_per_sec", "raw_physics_steps_per_sec", "decimation", "ratio"] {
+        assert!(report[key].as_f64().is_some_and(|x| x > 0.0), "{key} missing in {out}");
+    }
+    assert_eq!(report["decimation"], 4);
+    let ratio = report["ratio"].as_f64().unwrap();
+    let expected =
+        report["env_steps_per_sec"].as_f64().unwrap() / (report["raw_physics_steps_per_sec"].as_f64().unwrap() / 4.0);
+    assert!((ratio - expected).abs() < 1e-9);
+    let bad = fails(&["bench", "env", "--envs", "0"]);
+    assert!(bad.contains("--envs") && bad.contains("hint:"), "{bad}");
+}

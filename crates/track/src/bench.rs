@@ -1,7 +1,11 @@
 //! Throughput of the environment against its floor: raw `mj_step` on the same scene (the same
-//! per-instance models, the same start state, the same PD targets), the same instances and the same
-//! rayon threads. The raw loop restarts each instance as often as the environment's episodes ended,
-//! so both simulate the same mix of standing and falling.
+//! per-instance randomized models, the same start state, the same PD targets), the same instances
+//! and the same rayon threads.
+//!
+//! So that both loops simulate the very same trajectories, the measured environment starts without
+//! noise, never terminates early, is not pushed and keeps its nominal pose: it then calls exactly the
+//! physics the raw loop calls (`the_physics_is_exactly_mj_step` in the tests), and the ratio is the
+//! price of everything else — observations, rewards, bookkeeping, the per-step barrier.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -11,7 +15,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 use understudy_robot::Robot;
 
-use crate::{EnvConfig, TrackError, TrackingEnv, TrackingReference, randomize};
+use crate::{
+    EnvConfig, InitNoise, Randomization, Sampling, Termination, TrackError, TrackingEnv, TrackingReference, randomize,
+};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct EnvBenchReport {
@@ -34,6 +40,7 @@ pub struct EnvBenchReport {
 }
 
 /// Runs `control_steps` zero-action steps of `envs` instances, then the raw physics equivalent.
+/// Episodes last until the time limit or the reference's end, whichever is first.
 pub fn run(
     robot: &Robot,
     reference: Arc<TrackingReference>,
@@ -42,12 +49,15 @@ pub fn run(
     control_steps: usize,
 ) -> Result<EnvBenchReport, TrackError> {
     let decimation = config.decimation;
+    let config = EnvConfig {
+        init: InitNoise::none(),
+        termination: Termination { anchor_height_m: None, anchor_tilt: None, end_effector_height_m: None },
+        randomization: Randomization { push: None, joint_offset_rad: None, ..config.randomization },
+        sampling: Sampling { from_start: true, ..config.sampling },
+        ..config
+    };
     let mut env = TrackingEnv::new(robot, reference.clone(), config.clone(), envs)?;
     let actions = vec![0.0f32; envs * env.action_dim()];
-    for _ in 0..control_steps.div_ceil(10) {
-        env.step(&actions);
-    }
-    env.take_finished_episodes();
     let before = env.phase_times();
     let started = Instant::now();
     for _ in 0..control_steps {
@@ -69,7 +79,8 @@ pub fn run(
     let reset = spent(after.reset, before.reset);
     let total = (physics + observation + reward + reset).max(f64::MIN_POSITIVE);
 
-    let raw_secs = raw_physics(robot, &reference, &config, envs, control_steps, mean_episode_steps)?;
+    let episode_steps = env.episode_steps_limit().min(reference.frames() - 1);
+    let raw_secs = raw_physics(robot, &reference, &config, envs, control_steps, episode_steps)?;
     let env_steps_per_sec = (envs * control_steps) as f64 / env_secs;
     let raw_physics_steps_per_sec = (envs * control_steps * decimation) as f64 / raw_secs;
     Ok(EnvBenchReport {
@@ -98,7 +109,7 @@ fn raw_physics(
     config: &EnvConfig,
     envs: usize,
     control_steps: usize,
-    episode_steps: f64,
+    episode_steps: usize,
 ) -> Result<f64, TrackError> {
     let base = randomize::physics_model(robot)?;
     let models = randomize::instance_models(robot, &base, config, envs)?;
@@ -118,7 +129,7 @@ fn raw_physics(
     };
     let mut datas: Vec<MjData<Arc<MjModel>>> = models.into_iter().map(MjData::new).collect();
     datas.iter_mut().for_each(restart);
-    let period = (episode_steps.max(1.0)) as usize;
+    let period = episode_steps.max(1);
     let started = Instant::now();
     for k in 1..=control_steps {
         datas.par_iter_mut().for_each(|data| {

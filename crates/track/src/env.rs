@@ -375,6 +375,11 @@ impl TrackingEnv {
         total
     }
 
+    /// Control steps after which an episode is truncated.
+    pub fn episode_steps_limit(&self) -> usize {
+        self.shared.max_steps
+    }
+
     /// Instance `i`'s physics model (randomized, with payloads).
     pub fn model(&self, i: usize) -> &MjModel {
         self.instances[i].data.model()
