@@ -374,3 +374,35 @@ pub struct Payload {
     pub body: String,
     pub mass_kg: f64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_is_the_default_and_keys_override_it() {
+        assert_eq!(EnvConfig::from_toml("", "empty.toml").unwrap(), EnvConfig::default());
+        let text = r#"
+            observations = "beyondmimic"
+            reward = "beyondmimic"
+            [noise.terms]
+            joint_vel = 1.5
+            [[payload]]
+            body = "right_hand"
+            mass_kg = 0.5
+        "#;
+        let config = EnvConfig::from_toml(text, "bm.toml").unwrap();
+        assert_eq!((config.observations, config.reward), (ObservationSet::BeyondMimic, RewardSet::BeyondMimic));
+        assert_eq!(config.noise.terms["joint_vel"], 1.5);
+        assert_eq!(config.payload[0].mass_kg, 0.5);
+        assert_eq!(config.seed_reward, SeedReward::default());
+        let round_trip = EnvConfig::from_toml(&config.to_toml(), "round trip").unwrap();
+        assert_eq!(round_trip, config);
+    }
+
+    #[test]
+    fn unknown_keys_are_errors_naming_the_file() {
+        let e = EnvConfig::from_toml("decimations = 4", "mine.toml").unwrap_err();
+        assert!(e.to_string().contains("mine.toml") && e.to_string().contains("decimations"), "{e}");
+    }
+}

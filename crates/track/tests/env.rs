@@ -368,3 +368,23 @@ fn clips_of_a_sequence_get_their_own_sampling_bins() {
     let stats = env.sampler().clip_stats();
     assert_eq!(stats.iter().map(|s| s.1).sum::<u64>(), 4);
 }
+
+#[test]
+fn config_mistakes_are_named_errors() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let mut config = EnvConfig::default();
+    config.noise.terms.insert("joint_velocity".into(), 0.1);
+    let e = TrackingEnv::new(&robot, reference.clone(), config, 1).err().unwrap();
+    assert!(e.to_string().contains("joint_velocity") && e.to_string().contains("body_pos"), "{e}");
+    let config = EnvConfig { forbidden_contacts: vec![["arms".into(), "tail".into()]], ..EnvConfig::default() };
+    let e = TrackingEnv::new(&robot, reference.clone(), config, 1).err().unwrap();
+    assert!(e.to_string().contains("tail"), "{e}");
+    let config =
+        EnvConfig { payload: vec![Payload { body: "third_hand".into(), mass_kg: 0.5 }], ..EnvConfig::default() };
+    let e = TrackingEnv::new(&robot, reference.clone(), config, 1).err().unwrap();
+    assert!(e.to_string().contains("third_hand") && !e.hint().is_empty(), "{e}");
+    let slow = Arc::new(TrackingReference::standing(&robot, 2.0, Fps::new(30.0).unwrap()).unwrap());
+    let e = TrackingEnv::new(&robot, slow, EnvConfig::default(), 1).err().unwrap();
+    assert!(e.to_string().contains("30 fps") && e.to_string().contains("50 Hz"), "{e}");
+}
