@@ -35,13 +35,7 @@ impl<'r> Kinematics<'r> {
 
     /// Writes `qpos` from a floating base pose and joint positions (robot order).
     pub fn set_configuration(&mut self, root_pos: &Vec3, root_quat: &Quat, joint_pos: &[f64]) {
-        let qpos = self.data.qpos_mut();
-        qpos[..3].copy_from_slice(root_pos.as_slice());
-        let q = root_quat.quaternion();
-        qpos[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
-        for (joint, value) in self.robot.joints().iter().zip(joint_pos) {
-            qpos[joint.qpos_index] = *value;
-        }
+        self.robot.write_qpos(self.data.qpos_mut(), root_pos, root_quat, joint_pos);
     }
 
     /// Writes `qpos` directly (MuJoCo layout: position, quaternion w x y z, joints).

@@ -237,6 +237,17 @@ impl Robot {
         Quat::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
     }
 
+    /// Writes a MuJoCo `qpos` (position, quaternion `w x y z`, joints at their `qpos_index`) from a
+    /// floating-base pose and joint positions in robot order.
+    pub fn write_qpos(&self, qpos: &mut [f64], root_pos: &Vec3, root_quat: &Quat, joint_pos: &[f64]) {
+        qpos[..3].copy_from_slice(root_pos.as_slice());
+        let q = root_quat.quaternion();
+        qpos[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+        for (joint, value) in self.joints.iter().zip(joint_pos) {
+            qpos[joint.qpos_index] = *value;
+        }
+    }
+
     pub fn default_joint_pos(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.default_rad).collect()
     }

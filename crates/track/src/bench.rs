@@ -111,15 +111,10 @@ fn raw_physics(
     control_steps: usize,
     episode_steps: usize,
 ) -> Result<f64, TrackError> {
-    let base = randomize::physics_model(robot)?;
+    let base = robot.compile_physics_model()?;
     let models = randomize::instance_models(robot, &base, config, envs)?;
     let mut qpos0 = vec![0.0; robot.nq()];
-    qpos0[..3].copy_from_slice(reference.root_pos(0).as_slice());
-    let q = reference.root_quat(0).into_inner();
-    qpos0[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
-    for (joint, value) in robot.joints().iter().zip(reference.joint_pos(0)) {
-        qpos0[joint.qpos_index] = *value;
-    }
+    robot.write_qpos(&mut qpos0, &reference.root_pos(0), &reference.root_quat(0), reference.joint_pos(0));
     let ctrl0 = robot.default_joint_pos();
     let restart = |data: &mut MjData<Arc<MjModel>>| {
         data.reset();

@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use understudy_motion::{Quat, Vec3};
 use understudy_robot::Robot;
 
-use crate::config::{EnvConfig, ObservationSet, Push, RewardSet};
+use crate::config::{EnvConfig, Push, RewardSet};
 use crate::geometry::{from_rpy, projected_gravity_z};
 use crate::observation::{ObsContext, ObservationLayout};
 use crate::reference::{BodyBuffer, TrackingReference};
@@ -132,7 +132,6 @@ struct Instance {
     undesired_bodies: usize,
     /// Scratch: per body, in a forbidden contact (first n), in an undesired contact (next n).
     contact_flags: Vec<bool>,
-    diverged: bool,
     times: PhaseTimes,
 }
 
@@ -193,7 +192,7 @@ impl TrackingEnv {
         let exempt = (0..n).map(|b| config.contact_exempt_bodies.iter().any(|e| e == &robot.body_names()[b])).collect();
         let max_steps = (config.episode_secs / spec.control_dt).round().max(1.0) as usize;
 
-        let base = randomize::physics_model(robot)?;
+        let base = robot.compile_physics_model()?;
         let models = randomize::instance_models(robot, &base, &config, num_envs)?;
         let joints = robot.joints();
         let shared = Shared {
@@ -241,7 +240,6 @@ impl TrackingEnv {
                     forbidden_links: 0,
                     undesired_bodies: 0,
                     contact_flags: vec![false; 2 * n],
-                    diverged: false,
                     times: PhaseTimes::default(),
                 }
             })
@@ -562,7 +560,6 @@ impl Instance {
         self.total_reward = 0.0;
         self.action.iter_mut().for_each(|a| *a = 0.0);
         self.last_action.iter_mut().for_each(|a| *a = 0.0);
-        self.diverged = false;
         self.next_push = shared.config.randomization.push.as_ref().map(|p| self.push_delay(p.interval_secs, shared));
         self.forbidden_links = 0;
         self.undesired_bodies = 0;
@@ -601,7 +598,7 @@ impl Instance {
         }
         self.count_contacts(shared);
         self.data.step1();
-        self.diverged = self.check_divergence();
+        let diverged = self.check_divergence();
         self.frame += 1;
         self.steps += 1;
         self.read_state(shared);
@@ -609,7 +606,7 @@ impl Instance {
 
         let started = Instant::now();
         let terms = self.reward(shared);
-        let failure = if self.diverged { Some(Failure::Diverged) } else { self.failure(shared) };
+        let failure = if diverged { Some(Failure::Diverged) } else { self.failure(shared) };
         let done = match failure {
             Some(f) => Done::Terminated(f),
             None if self.frame + 1 >= shared.reference.frames() => Done::Truncated(Truncation::EndOfReference),
@@ -617,7 +614,7 @@ impl Instance {
             None => Done::Running,
         };
         // A diverged state is garbage: pay nothing for it.
-        let reward = if self.diverged { 0.0 } else { terms.total };
+        let reward = if diverged { 0.0 } else { terms.total };
         self.total_reward += reward;
         for (slot, v) in rows.terms.iter_mut().zip(&terms.values) {
             *slot = *v as f32;
@@ -789,13 +786,5 @@ impl Instance {
             let rng = &mut self.rng;
             shared.actor.add_noise(&shared.spec, actor, |h| rng.gen_range(-h..=h));
         }
-    }
-}
-
-/// The observation set's name as the CLI and reports print it.
-pub fn observation_set_name(set: ObservationSet) -> &'static str {
-    match set {
-        ObservationSet::Seed => "seed",
-        ObservationSet::BeyondMimic => "beyondmimic",
     }
 }

@@ -12,11 +12,6 @@ use understudy_robot::Robot;
 use crate::TrackError;
 use crate::config::EnvConfig;
 
-/// The robot's render-free model (same dynamics, no meshes).
-pub fn physics_model(robot: &Robot) -> Result<MjModel, TrackError> {
-    Ok(robot.compile_physics_model()?)
-}
-
 /// MuJoCo's contact damping ratio giving a coefficient of restitution `e` for a mass–spring–damper
 /// contact: `e = exp(−ζπ / √(1 − ζ²))`, so `ζ = −ln e / √(π² + ln² e)`; `e = 0` is critical damping.
 pub fn damping_ratio_for_restitution(e: f64) -> f64 {

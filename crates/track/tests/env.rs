@@ -70,12 +70,7 @@ fn matching_the_reference_gives_zero_errors_and_the_maximal_reward() {
 /// The reference's first frame as MuJoCo state.
 fn reference_state(robot: &Robot, reference: &TrackingReference) -> (Vec<f64>, Vec<f64>) {
     let mut qpos = vec![0.0; robot.nq()];
-    qpos[..3].copy_from_slice(reference.root_pos(0).as_slice());
-    let q = reference.root_quat(0).into_inner();
-    qpos[3..7].copy_from_slice(&[q.w, q.i, q.j, q.k]);
-    for (j, joint) in robot.joints().iter().enumerate() {
-        qpos[joint.qpos_index] = reference.joint_pos(0)[j];
-    }
+    robot.write_qpos(&mut qpos, &reference.root_pos(0), &reference.root_quat(0), reference.joint_pos(0));
     (qpos, vec![0.0; robot.nv()])
 }
 
