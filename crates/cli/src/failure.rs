@@ -33,3 +33,9 @@ impl From<understudy_track::TrackError> for Failure {
 }
 
 pub type Outcome = Result<(), Failure>;
+
+impl From<understudy_learn::LearnError> for Failure {
+    fn from(e: understudy_learn::LearnError) -> Self {
+        Self { hint: e.hint(), message: e.to_string() }
+    }
+}

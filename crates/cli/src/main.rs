@@ -8,14 +8,18 @@
 mod bench_cmd;
 mod convert;
 mod demo;
+mod eval_cmd;
+mod export_cmd;
 mod failure;
 mod human_example;
 mod input;
 mod inspect;
 mod keyframes;
+mod policy_run;
 mod retarget_cmd;
 mod robot_cmd;
 mod stitch_cmd;
+mod train_cmd;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -121,6 +125,69 @@ enum Command {
         json: bool,
         #[command(flatten)]
         read: ReadArgs,
+    },
+    /// Train a policy that tracks a robot motion (or stitched sequence) in MuJoCo, by asymmetric
+    /// actor-critic PPO. Re-run the same command to resume from the newest checkpoint.
+    Train {
+        /// Robot motion file (npz, csv, pkl, umotion); a `.segments.json` beside it marks its clips.
+        motion: PathBuf,
+        /// Run folder: configs, checkpoints, training.csv.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Parallel environment instances.
+        #[arg(long, default_value_t = 64)]
+        envs: usize,
+        /// Train until this iteration (default 1000 unless --budget-mins is given).
+        #[arg(long, conflicts_with = "budget_mins")]
+        iterations: Option<u64>,
+        /// Stop after this many minutes of wall time (the last iteration finishes and is saved).
+        #[arg(long)]
+        budget_mins: Option<f64>,
+        /// Save a checkpoint every this many iterations (and always at the end).
+        #[arg(long, default_value_t = 50)]
+        checkpoint_every: u64,
+        /// Environment config TOML (default: the seed paper's task, BeyondMimic's randomization).
+        #[arg(long)]
+        env_config: Option<PathBuf>,
+        /// PPO config TOML (default: BeyondMimic's hyperparameters).
+        #[arg(long)]
+        ppo_config: Option<PathBuf>,
+        /// Threads for physics and networks (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+        #[command(flatten)]
+        read: ReadArgs,
+    },
+    /// Evaluate a trained policy: success rate, body-position errors (all, upper, lower body),
+    /// joint and end-effector errors.
+    Eval {
+        /// Run folder written by `understudy train`.
+        run: PathBuf,
+        /// Motion to track (default: the one the run was trained on).
+        motion: Option<PathBuf>,
+        /// Trials, each from the reference's first frame with its own start noise and randomization.
+        #[arg(long, default_value_t = 16)]
+        episodes: usize,
+        /// Mass added to --payload-body, kilograms (the seed paper's loaded experiments use 0.5).
+        #[arg(long)]
+        payload_kg: Option<f64>,
+        /// End-effector role or body name that carries the payload.
+        #[arg(long, default_value = "right_hand")]
+        payload_body: String,
+        /// No start noise and no domain randomization.
+        #[arg(long)]
+        clean: bool,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export a trained policy as ONNX in BeyondMimic's deployment layout (obs and time_step in;
+    /// actions and the reference at that step out; normalizer inside; metadata strings).
+    Export {
+        /// Run folder written by `understudy train`.
+        run: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
     },
     /// Measure throughput against its floor.
     Bench {
@@ -259,6 +326,41 @@ fn main() -> ExitCode {
         Command::Bench { command: BenchCommand::Env { robot, envs, steps, threads, config, json } } => {
             bench_cmd::env(&bench_cmd::EnvArgs { robot, envs, steps, threads, config, json })
         }
+        Command::Train {
+            motion,
+            output,
+            envs,
+            iterations,
+            budget_mins,
+            checkpoint_every,
+            env_config,
+            ppo_config,
+            threads,
+            read,
+        } => train_cmd::run(&train_cmd::TrainArgs {
+            motion: &motion,
+            output: &output,
+            envs,
+            iterations,
+            budget_mins,
+            checkpoint_every,
+            env_config: env_config.as_deref(),
+            ppo_config: ppo_config.as_deref(),
+            threads,
+            read: &read,
+        }),
+        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, json } => {
+            eval_cmd::run(&eval_cmd::EvalArgs {
+                run: &run,
+                motion: motion.as_deref(),
+                episodes,
+                payload_kg,
+                payload_body: &payload_body,
+                clean,
+                json,
+            })
+        }
+        Command::Export { run, output } => export_cmd::run(&run, &output),
         Command::Demo { output } => demo::run(&output),
     };
     match outcome {

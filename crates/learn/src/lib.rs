@@ -36,3 +36,8 @@ pub use gae::{AdaptiveLr, gae};
 pub use normalizer::Normalizer;
 pub use tch_backend::TchActorCritic;
 pub use trainer::{IterationStats, Trainer, TrainerState};
+
+/// Threads libtorch uses for one network operation (its own pool, separate from rayon's).
+pub fn set_backend_threads(threads: usize) {
+    tch::set_num_threads(threads.clamp(1, i32::MAX as usize) as i32);
+}

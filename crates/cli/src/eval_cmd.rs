@@ -1,0 +1,203 @@
+//! `understudy eval RUN_DIR [MOTION]`: how well the trained policy tracks. Every instance starts at
+//! the reference's first frame and runs the deterministic policy to the end of the reference or
+//! to a failure; with the run's start noise and domain randomization each is a different trial
+//! (`--clean` turns both off), observation noise and pushes are off. Errors are world-frame
+//! distances to the reference, averaged over bodies and steps.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::Serialize;
+use understudy_learn::VecEnv;
+use understudy_track::{Done, Payload, TrackingReference};
+
+use crate::failure::{Failure, Outcome};
+use crate::policy_run::{Run, control_fps, load_motion, tracking_env};
+
+pub struct EvalArgs<'a> {
+    pub run: &'a Path,
+    pub motion: Option<&'a Path>,
+    pub episodes: usize,
+    pub payload_kg: Option<f64>,
+    pub payload_body: &'a str,
+    pub clean: bool,
+    pub json: bool,
+}
+
+/// Mean absolute errors over the steps before an episode ended.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Errors {
+    pub body_pos_m: f64,
+    pub upper_body_pos_m: f64,
+    pub lower_body_pos_m: f64,
+    pub joint_pos_rad: f64,
+    pub end_effector_pos_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EpisodeResult {
+    pub success: bool,
+    pub steps: usize,
+    pub end: String,
+    pub errors: Errors,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    pub motion: String,
+    pub iteration: u64,
+    pub episodes: usize,
+    pub reference_steps: usize,
+    pub payload_kg: f64,
+    pub success_rate: f64,
+    pub errors: Errors,
+    pub per_episode: Vec<EpisodeResult>,
+}
+
+#[derive(Default, Clone, Copy)]
+struct Sums {
+    all: f64,
+    upper: f64,
+    lower: f64,
+    joints: f64,
+    ee: f64,
+    steps: usize,
+}
+
+pub fn run(args: &EvalArgs<'_>) -> Outcome {
+    if args.episodes == 0 {
+        return Err(Failure::new("--episodes must be at least 1", "e.g. `--episodes 16`"));
+    }
+    let run = Run::open(args.run)?;
+    let motion_path = args.motion.map_or_else(|| run.spec.motion.clone(), Path::to_path_buf);
+    let (robot, motion, clips) = load_motion(&motion_path, &run.read_args())?;
+    let mut config = run.env_config.clone();
+    if args.clean {
+        config = config.without_noise();
+    }
+    config.noise.enabled = false;
+    config.randomization.push = None;
+    config.sampling.from_start = true;
+    config.sampling.adaptive = false;
+    let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &config)?)?);
+    let steps = reference.frames() - 1;
+    config.episode_secs = (steps + 2) as f64 / reference.fps().get();
+    let payload_kg = args.payload_kg.unwrap_or(0.0);
+    if payload_kg > 0.0 {
+        config.payload.push(Payload { body: args.payload_body.to_owned(), mass_kg: payload_kg });
+    }
+    let mut env = tracking_env(&robot, reference.clone(), config, args.episodes)?;
+    let (trainer, iteration) = run.load_policy(&robot)?;
+    if trainer.backend_dims() != (env.actor_dim(), env.critic_dim(), env.action_dim()) {
+        return Err(Failure::new(
+            format!("the policy of {} does not fit this task's observations", args.run.display()),
+            "evaluate with the robot and env.toml it was trained with",
+        ));
+    }
+
+    let spec = env.env.spec().clone();
+    let groups = &robot.config().body_groups;
+    let legs: Vec<usize> =
+        groups.get("legs").into_iter().flatten().filter_map(|name| robot.body_index(name)).chain([spec.root]).collect();
+    let is_lower: Vec<bool> = (0..spec.body_count).map(|b| legs.contains(&b)).collect();
+    let lower_count = is_lower.iter().filter(|&&l| l).count().max(1);
+    let upper_count = (spec.body_count - lower_count).max(1);
+    let qpos_index: Vec<usize> = robot.joints().iter().map(|j| j.qpos_index).collect();
+
+    let n = args.episodes;
+    let mut sums = vec![Sums::default(); n];
+    let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
+    for _ in 0..steps + 4 {
+        let actions = trainer.policy_actions(env.actor_obs());
+        env.step(&actions);
+        for i in 0..n {
+            if results[i].is_some() {
+                continue;
+            }
+            match env.env.dones()[i] {
+                Done::Running => {
+                    let frame = env.env.frame(i);
+                    let target = reference.bodies(frame);
+                    let actual = env.env.body_positions(i);
+                    let s = &mut sums[i];
+                    for (b, (p, q)) in actual.iter().zip(target.pos).enumerate() {
+                        let d = (p - q).norm();
+                        s.all += d / spec.body_count as f64;
+                        if is_lower[b] {
+                            s.lower += d / lower_count as f64;
+                        } else {
+                            s.upper += d / upper_count as f64;
+                        }
+                    }
+                    for &e in &spec.end_effectors {
+                        s.ee += (actual[e] - target.pos[e]).norm() / spec.end_effectors.len() as f64;
+                    }
+                    let qpos = env.env.qpos(i);
+                    let joints = reference.joint_pos(frame);
+                    s.joints += qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
+                        / joints.len() as f64;
+                    s.steps += 1;
+                }
+                done => {
+                    let s = sums[i];
+                    let k = s.steps.max(1) as f64;
+                    results[i] = Some(EpisodeResult {
+                        success: matches!(done, Done::Truncated(_)),
+                        steps: s.steps + 1,
+                        end: format!("{done:?}"),
+                        errors: Errors {
+                            body_pos_m: s.all / k,
+                            upper_body_pos_m: s.upper / k,
+                            lower_body_pos_m: s.lower / k,
+                            joint_pos_rad: s.joints / k,
+                            end_effector_pos_m: s.ee / k,
+                        },
+                    });
+                }
+            }
+        }
+        if results.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    let per_episode: Vec<EpisodeResult> = results.into_iter().flatten().collect();
+    let count = per_episode.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&Errors) -> f64| per_episode.iter().map(|e| f(&e.errors)).sum::<f64>() / count;
+    let report = EvalReport {
+        motion: motion_path.display().to_string(),
+        iteration,
+        episodes: per_episode.len(),
+        reference_steps: steps,
+        payload_kg,
+        success_rate: per_episode.iter().filter(|e| e.success).count() as f64 / count,
+        errors: Errors {
+            body_pos_m: mean(&|e| e.body_pos_m),
+            upper_body_pos_m: mean(&|e| e.upper_body_pos_m),
+            lower_body_pos_m: mean(&|e| e.lower_body_pos_m),
+            joint_pos_rad: mean(&|e| e.joint_pos_rad),
+            end_effector_pos_m: mean(&|e| e.end_effector_pos_m),
+        },
+        per_episode,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+        return Ok(());
+    }
+    println!(
+        "policy of iteration {} on {} ({} steps), {} episodes{}",
+        report.iteration,
+        report.motion,
+        report.reference_steps,
+        report.episodes,
+        if payload_kg > 0.0 { format!(", {payload_kg} kg in {}", args.payload_body) } else { String::new() }
+    );
+    println!("  success rate           {:>7.1} %", 100.0 * report.success_rate);
+    println!("  body position MAE      {:>7.3} m", report.errors.body_pos_m);
+    println!("    upper body           {:>7.3} m", report.errors.upper_body_pos_m);
+    println!("    lower body           {:>7.3} m", report.errors.lower_body_pos_m);
+    println!("  joint position error   {:>7.3} rad", report.errors.joint_pos_rad);
+    println!("  end-effector error     {:>7.3} m", report.errors.end_effector_pos_m);
+    let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
+    println!("  episode steps          {lengths:?}");
+    Ok(())
+}

@@ -1,0 +1,108 @@
+//! `understudy export RUN_DIR -o policy.onnx`: the trained policy in BeyondMimic's deployment
+//! layout — `obs` and `time_step` in; `actions` and the reference at that step (`joint_pos`,
+//! `joint_vel`, `body_pos_w`, `body_quat_w`, `body_lin_vel_w`, `body_ang_vel_w` of the tracked
+//! bodies, world frame, quaternions w-first) out; the observation normalizer inside; metadata
+//! strings naming joints, gains, default pose, action scales, anchor, bodies and every observation
+//! dimension, so a layout mismatch can be caught before it reaches hardware.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use understudy_learn::VecEnv;
+use understudy_learn::onnx::TimeTable;
+use understudy_track::{ObservationSet, TrackingReference};
+
+use crate::failure::{Failure, Outcome};
+use crate::policy_run::{Run, control_fps, load_motion, sha256_file, tracking_env};
+
+fn list<T: std::fmt::Display>(items: impl IntoIterator<Item = T>) -> String {
+    items.into_iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")
+}
+
+pub fn run(run_dir: &Path, output: &Path) -> Outcome {
+    let run = Run::open(run_dir)?;
+    if sha256_file(&run.spec.motion)? != run.spec.motion_sha256 {
+        return Err(Failure::new(
+            format!("{} changed since {} was trained on it", run.spec.motion.display(), run_dir.display()),
+            "the exported graph bakes in the reference motion; restore the original file",
+        ));
+    }
+    let (robot, motion, clips) = load_motion(&run.spec.motion, &run.read_args())?;
+    let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &run.env_config)?)?);
+    let probe = tracking_env(&robot, reference.clone(), run.env_config.clone(), 1)?;
+    let (trainer, iteration) = run.load_policy(&robot)?;
+    if trainer.backend_dims() != (probe.actor_dim(), probe.critic_dim(), probe.action_dim()) {
+        return Err(Failure::new(
+            format!("the checkpoint's network does not fit {}'s task", run_dir.display()),
+            "the run folder's env.toml was edited after training; restore it",
+        ));
+    }
+
+    let spec = probe.env.spec();
+    let frames = reference.frames();
+    let tracked = &spec.tracked;
+    let mut tables: Vec<TimeTable> = Vec::new();
+    let mut table = |name: &str, row_shape: Vec<usize>, row: &dyn Fn(usize, &mut Vec<f32>)| {
+        let mut data = Vec::new();
+        for t in 0..frames {
+            row(t, &mut data);
+        }
+        tables.push(TimeTable { name: name.into(), row_shape, data });
+    };
+    let joints = robot.joints().len();
+    table("joint_pos", vec![joints], &|t, d| d.extend(reference.joint_pos(t).iter().map(|&v| v as f32)));
+    table("joint_vel", vec![joints], &|t, d| d.extend(reference.joint_vel(t).iter().map(|&v| v as f32)));
+    let bodies = tracked.len();
+    table("body_pos_w", vec![bodies, 3], &|t, d| {
+        let b = reference.bodies(t);
+        tracked.iter().for_each(|&i| d.extend(b.pos[i].iter().map(|&v| v as f32)));
+    });
+    table("body_quat_w", vec![bodies, 4], &|t, d| {
+        let b = reference.bodies(t);
+        tracked.iter().for_each(|&i| {
+            let q = b.quat[i].quaternion();
+            d.extend([q.w, q.i, q.j, q.k].map(|v| v as f32));
+        });
+    });
+    table("body_lin_vel_w", vec![bodies, 3], &|t, d| {
+        let b = reference.bodies(t);
+        tracked.iter().for_each(|&i| d.extend(b.lin_vel[i].iter().map(|&v| v as f32)));
+    });
+    table("body_ang_vel_w", vec![bodies, 3], &|t, d| {
+        let b = reference.bodies(t);
+        tracked.iter().for_each(|&i| d.extend(b.ang_vel[i].iter().map(|&v| v as f32)));
+    });
+
+    let names = robot.body_names();
+    let metadata: Vec<(String, String)> = vec![
+        ("joint_names".into(), list(robot.joints().iter().map(|j| j.name.clone()))),
+        ("joint_stiffness".into(), list(robot.joints().iter().map(|j| j.stiffness))),
+        ("joint_damping".into(), list(robot.joints().iter().map(|j| j.damping))),
+        ("default_joint_pos".into(), list(robot.default_joint_pos())),
+        ("action_scale".into(), list(robot.joints().iter().map(|j| j.action_scale))),
+        ("anchor_body_name".into(), names[spec.anchor].clone()),
+        ("body_names".into(), list(tracked.iter().map(|&i| names[i].clone()))),
+        ("observation_names".into(), list(probe.env.actor_layout().names(spec))),
+        (
+            "observation_set".into(),
+            match run.env_config.observations {
+                ObservationSet::Seed => "seed".into(),
+                ObservationSet::BeyondMimic => "beyondmimic".into(),
+            },
+        ),
+        ("control_fps".into(), reference.fps().get().to_string()),
+        ("motion_sha256".into(), run.spec.motion_sha256.clone()),
+        ("training_iteration".into(), iteration.to_string()),
+    ];
+    trainer.policy_graph(tables, metadata).write(output)?;
+    println!(
+        "wrote {}: policy of iteration {iteration}, obs {} → actions {}, reference of {frames} steps at {} fps \
+         ({} tracked bodies), normalizer inside",
+        output.display(),
+        probe.actor_dim(),
+        probe.action_dim(),
+        reference.fps(),
+        bodies
+    );
+    Ok(())
+}

@@ -1,0 +1,274 @@
+//! A training run's folder, and the tracking environment as the learner sees it.
+//!
+//! ```text
+//! RUN_DIR/run.json            motion (path and SHA-256), robot, instances
+//! RUN_DIR/env.toml            the environment config the policy was trained in
+//! RUN_DIR/ppo.toml            the PPO config
+//! RUN_DIR/checkpoints/iter_N/ policy.safetensors + trainer.json (the newest two are kept)
+//! RUN_DIR/training.csv        one row per iteration
+//! ```
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use understudy_formats::any::AnyMotion;
+use understudy_learn::{Episode, PpoConfig, StepEnd, TchActorCritic, Trainer, VecEnv};
+use understudy_motion::{Fps, RobotMotion};
+use understudy_robot::Robot;
+use understudy_track::{Done, EnvConfig, METRICS, ReferenceClip, TrackingEnv, TrackingReference};
+
+use crate::failure::Failure;
+use crate::{BvhUnits, ReadArgs, input};
+
+pub const RUN_FILE: &str = "run.json";
+pub const ENV_FILE: &str = "env.toml";
+pub const PPO_FILE: &str = "ppo.toml";
+pub const CHECKPOINTS: &str = "checkpoints";
+pub const CURVES_FILE: &str = "training.csv";
+
+/// What a run was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    pub motion: PathBuf,
+    pub motion_sha256: String,
+    pub robot: String,
+    /// Frame rate assumed for motion files that store none (CSV).
+    pub input_fps: f64,
+    pub envs: usize,
+}
+
+/// A run folder, read back.
+pub struct Run {
+    pub dir: PathBuf,
+    pub spec: RunSpec,
+    pub env_config: EnvConfig,
+    pub ppo: PpoConfig,
+}
+
+fn io_failure(path: &Path, e: impl std::fmt::Display, hint: &str) -> Failure {
+    Failure::new(format!("{}: {e}", path.display()), hint)
+}
+
+pub fn sha256_file(path: &Path) -> Result<String, Failure> {
+    let bytes = std::fs::read(path).map_err(|e| io_failure(path, e, "pass a motion file"))?;
+    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Writes through a temporary file and a rename.
+pub fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
+    let tmp = path.with_extension("partial");
+    std::fs::write(&tmp, text)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| io_failure(path, e, "check the run folder is writable"))
+}
+
+impl Run {
+    pub fn open(dir: &Path) -> Result<Self, Failure> {
+        let hint = "a run folder is what `understudy train MOTION -o RUN_DIR` writes";
+        let read = |name: &str| {
+            let path = dir.join(name);
+            std::fs::read_to_string(&path).map_err(|e| io_failure(&path, e, hint))
+        };
+        let spec: RunSpec = serde_json::from_str(&read(RUN_FILE)?)
+            .map_err(|e| io_failure(&dir.join(RUN_FILE), e, "the file is damaged; train again into a new folder"))?;
+        let env_config = EnvConfig::from_toml(&read(ENV_FILE)?, &dir.join(ENV_FILE).display().to_string())?;
+        let ppo = PpoConfig::from_toml(&read(PPO_FILE)?, &dir.join(PPO_FILE).display().to_string())?;
+        Ok(Self { dir: dir.to_owned(), spec, env_config, ppo })
+    }
+
+    pub fn read_args(&self) -> ReadArgs {
+        ReadArgs {
+            robot: self.spec.robot.clone(),
+            input_fps: self.spec.input_fps,
+            bvh_units: BvhUnits::Auto,
+            body_model: None,
+        }
+    }
+
+    /// The newest complete checkpoint folder and its iteration.
+    pub fn latest_checkpoint(&self) -> Option<(u64, PathBuf)> {
+        latest_checkpoint(&self.dir)
+    }
+
+    /// The trained policy of the newest checkpoint.
+    pub fn load_policy(&self, robot: &Robot) -> Result<(Trainer<TchActorCritic>, u64), Failure> {
+        let (iteration, checkpoint) = self.latest_checkpoint().ok_or_else(|| {
+            Failure::new(
+                format!("{} holds no checkpoint yet", self.dir.display()),
+                "train first (`understudy train MOTION -o RUN_DIR`); one is written every --checkpoint-every iterations",
+            )
+        })?;
+        let probe = tracking_env(
+            robot,
+            Arc::new(TrackingReference::standing(robot, 1.0, control_fps(robot, &self.env_config)?)?),
+            self.env_config.clone(),
+            1,
+        )?;
+        let mut trainer = new_trainer(&probe, self.ppo.clone());
+        trainer.resume(&checkpoint)?;
+        Ok((trainer, iteration))
+    }
+}
+
+pub fn checkpoint_dir(run: &Path, iteration: u64) -> PathBuf {
+    run.join(CHECKPOINTS).join(format!("iter_{iteration:06}"))
+}
+
+pub fn checkpoints(run: &Path) -> Vec<(u64, PathBuf)> {
+    let mut found: Vec<(u64, PathBuf)> = std::fs::read_dir(run.join(CHECKPOINTS))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|entry| {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let iteration = name.strip_prefix("iter_")?.parse().ok()?;
+            entry.path().join("trainer.json").is_file().then(|| (iteration, entry.path()))
+        })
+        .collect();
+    found.sort();
+    found
+}
+
+pub fn latest_checkpoint(run: &Path) -> Option<(u64, PathBuf)> {
+    checkpoints(run).pop()
+}
+
+pub fn control_fps(robot: &Robot, config: &EnvConfig) -> Result<Fps, Failure> {
+    Fps::new(1.0 / (robot.config().sim.timestep_secs * config.decimation.max(1) as f64))
+        .map_err(|e| Failure::new(e.to_string(), "check the robot's timestep and the env's decimation"))
+}
+
+/// A robot motion file and the clip boundaries of its `.segments.json` sidecar, when it has one.
+pub fn load_motion(path: &Path, args: &ReadArgs) -> Result<(Robot, RobotMotion, Vec<ReferenceClip>), Failure> {
+    let input = input::read(path, args)?;
+    let (AnyMotion::Robot(motion), Some(robot)) = (input.loaded.motion, input.robot) else {
+        return Err(Failure::new(
+            format!("{} holds human motion; training tracks a robot motion", path.display()),
+            format!("retarget it first: `understudy retarget {} -o robot.npz`", path.display()),
+        ));
+    };
+    let clips = read_segments(path, motion.fps())?;
+    Ok((robot, motion, clips))
+}
+
+/// `MOTION.segments.json` (written by `understudy stitch`) as reference clips at the motion's rate.
+fn read_segments(motion: &Path, fps: Fps) -> Result<Vec<ReferenceClip>, Failure> {
+    let path = motion.with_extension("segments.json");
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
+    let hint = "the sidecar is written by `understudy stitch`; delete it to train on the motion as one clip";
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| io_failure(&path, e, hint))?;
+    let scale = value.get("fps").and_then(serde_json::Value::as_f64).map_or(1.0, |f| fps.get() / f);
+    let segments = value
+        .get("segments")
+        .and_then(serde_json::Value::as_array)
+        .ok_or_else(|| Failure::new(format!("{}: no `segments` array", path.display()), hint))?;
+    segments
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let frame =
+                |key: &str| s.get(key).and_then(serde_json::Value::as_u64).map(|f| (f as f64 * scale).round() as usize);
+            match (s.get("name").and_then(serde_json::Value::as_str), frame("start_frame"), frame("end_frame")) {
+                (Some(name), Some(start), Some(end)) => Ok(ReferenceClip { name: name.to_owned(), start, end }),
+                _ => Err(Failure::new(
+                    format!("{}: segment {k} lacks name, start_frame or end_frame", path.display()),
+                    hint,
+                )),
+            }
+        })
+        .collect()
+}
+
+pub fn tracking_env(
+    robot: &Robot,
+    reference: Arc<TrackingReference>,
+    config: EnvConfig,
+    envs: usize,
+) -> Result<TrackingTask, Failure> {
+    let env = TrackingEnv::new(robot, reference, config, envs)?;
+    let n = env.num_envs();
+    Ok(TrackingTask { env, ends: vec![StepEnd::Running; n] })
+}
+
+pub fn new_trainer(env: &TrackingTask, config: PpoConfig) -> Trainer<TchActorCritic> {
+    let backend = TchActorCritic::new(env.actor_dim(), env.critic_dim(), env.action_dim(), &config);
+    Trainer::new(config, backend)
+}
+
+/// [`TrackingEnv`] behind the learner's [`VecEnv`]: a failure (including a diverged simulation)
+/// terminates, the time limit and the end of the reference truncate.
+pub struct TrackingTask {
+    pub env: TrackingEnv,
+    ends: Vec<StepEnd>,
+}
+
+impl VecEnv for TrackingTask {
+    fn num_envs(&self) -> usize {
+        self.env.num_envs()
+    }
+
+    fn actor_dim(&self) -> usize {
+        self.env.actor_dim()
+    }
+
+    fn critic_dim(&self) -> usize {
+        self.env.critic_dim()
+    }
+
+    fn action_dim(&self) -> usize {
+        self.env.action_dim()
+    }
+
+    fn actor_obs(&self) -> &[f32] {
+        self.env.actor_obs()
+    }
+
+    fn critic_obs(&self) -> &[f32] {
+        self.env.critic_obs()
+    }
+
+    fn terminal_critic_obs(&self) -> &[f32] {
+        self.env.terminal_critic_obs()
+    }
+
+    fn step(&mut self, actions: &[f32]) {
+        self.env.step(actions);
+        for (end, done) in self.ends.iter_mut().zip(self.env.dones()) {
+            *end = match done {
+                Done::Running => StepEnd::Running,
+                Done::Terminated(_) => StepEnd::Terminated,
+                Done::Truncated(_) => StepEnd::Truncated,
+            };
+        }
+    }
+
+    fn rewards(&self) -> &[f32] {
+        self.env.rewards()
+    }
+
+    fn end(&self, env: usize) -> StepEnd {
+        self.ends[env]
+    }
+
+    fn metric_names(&self) -> Vec<String> {
+        METRICS.iter().map(|m| (*m).to_owned()).collect()
+    }
+
+    fn metrics(&self) -> &[f32] {
+        self.env.metrics()
+    }
+
+    fn take_finished_episodes(&mut self) -> Vec<Episode> {
+        self.env
+            .take_finished_episodes()
+            .into_iter()
+            .map(|e| Episode {
+                length: e.length,
+                total_reward: e.total_reward,
+                terminated: matches!(e.end, Done::Terminated(_)),
+            })
+            .collect()
+    }
+}

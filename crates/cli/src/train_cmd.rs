@@ -1,0 +1,298 @@
+//! `understudy train MOTION -o RUN_DIR`: a tracking policy for one robot motion (or stitched
+//! sequence), by PPO in the tracking environment. Re-running the same command resumes from the
+//! newest checkpoint; Ctrl-C finishes the iteration, saves, and stops.
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use understudy_learn::{IterationStats, PpoConfig, TchActorCritic, Trainer, VecEnv};
+use understudy_track::{EnvConfig, TrackingReference};
+
+use crate::ReadArgs;
+use crate::failure::{Failure, Outcome};
+use crate::policy_run::{
+    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, checkpoint_dir, checkpoints, control_fps,
+    latest_checkpoint, load_motion, new_trainer, sha256_file, tracking_env, write_text,
+};
+
+/// Checkpoints kept besides the newest.
+const KEEP_OLDER_CHECKPOINTS: usize = 1;
+
+pub struct TrainArgs<'a> {
+    pub motion: &'a Path,
+    pub output: &'a Path,
+    pub envs: usize,
+    pub iterations: Option<u64>,
+    pub budget_mins: Option<f64>,
+    pub checkpoint_every: u64,
+    pub env_config: Option<&'a Path>,
+    pub ppo_config: Option<&'a Path>,
+    pub threads: Option<usize>,
+    pub read: &'a ReadArgs,
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_interrupt(_: libc::c_int) {
+    if INTERRUPTED.swap(true, Ordering::SeqCst) {
+        // A second Ctrl-C: stop now.
+        unsafe { libc::_exit(130) };
+    }
+}
+
+fn read_config<T>(path: Option<&Path>, parse: impl Fn(&str, &str) -> Result<T, Failure>) -> Result<Option<T>, Failure> {
+    let Some(path) = path else { return Ok(None) };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::new(format!("cannot read {}: {e}", path.display()), "pass a TOML config file"))?;
+    parse(&text, &path.display().to_string()).map(Some)
+}
+
+const CURVE_COLUMNS: &[&str] = &[
+    "iteration",
+    "samples",
+    "wall_secs",
+    "mean_step_reward",
+    "episode_return",
+    "episode_length",
+    "failed_fraction",
+    "body_pos_error_m",
+    "joint_pos_error_rad",
+    "end_effector_error_m",
+    "surrogate",
+    "value_loss",
+    "entropy",
+    "kl",
+    "learning_rate",
+    "action_std",
+    "steps_per_sec",
+    "env_secs",
+    "policy_secs",
+    "update_secs",
+];
+
+fn curve_row(s: &IterationStats, wall_secs: f64, steps: usize) -> String {
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+    let metric =
+        |name: &str| s.metrics.iter().find(|(n, _)| n == name).map_or(String::new(), |(_, v)| format!("{v:.6}"));
+    [
+        s.iteration.to_string(),
+        s.samples.to_string(),
+        format!("{wall_secs:.3}"),
+        format!("{:.6}", s.mean_step_reward),
+        opt(s.mean_episode_return),
+        opt(s.mean_episode_length),
+        opt(s.terminated_fraction),
+        metric("body_pos_error_m"),
+        metric("joint_pos_error_rad"),
+        metric("end_effector_error_m"),
+        format!("{:.6}", s.surrogate),
+        format!("{:.6}", s.value_loss),
+        format!("{:.6}", s.entropy),
+        format!("{:.6}", s.kl),
+        format!("{:.3e}", s.learning_rate),
+        format!("{:.4}", s.mean_action_std),
+        format!("{:.1}", s.steps_per_sec(steps)),
+        format!("{:.4}", s.env_time.as_secs_f64()),
+        format!("{:.4}", s.policy_time.as_secs_f64()),
+        format!("{:.4}", s.update_time.as_secs_f64()),
+    ]
+    .join(",")
+}
+
+/// The curve rows up to `iteration` (a resumed run drops the rows after its checkpoint), and the
+/// wall time they had reached.
+fn curves_until(path: &Path, iteration: u64) -> (Vec<String>, f64) {
+    let Ok(text) = std::fs::read_to_string(path) else { return (Vec::new(), 0.0) };
+    let rows: Vec<String> = text
+        .lines()
+        .skip(1)
+        .filter(|line| line.split(',').next().and_then(|i| i.parse::<u64>().ok()).is_some_and(|i| i <= iteration))
+        .map(str::to_owned)
+        .collect();
+    let wall = rows.last().and_then(|r| r.split(',').nth(2)).and_then(|w| w.parse().ok()).unwrap_or(0.0);
+    (rows, wall)
+}
+
+fn eta(secs: f64) -> String {
+    let secs = secs.max(0.0) as u64;
+    if secs >= 3600 {
+        format!("{}h{:02}m", secs / 3600, secs % 3600 / 60)
+    } else {
+        format!("{}m{:02}s", secs / 60, secs % 60)
+    }
+}
+
+pub fn run(args: &TrainArgs<'_>) -> Outcome {
+    if args.envs == 0 || args.checkpoint_every == 0 {
+        return Err(Failure::new("--envs and --checkpoint-every must be at least 1", "e.g. `--envs 64`"));
+    }
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().ok();
+    understudy_learn::set_backend_threads(threads);
+
+    let motion_path = std::path::absolute(args.motion).unwrap_or_else(|_| args.motion.to_owned());
+    let motion_sha256 = sha256_file(&motion_path)?;
+    let resuming = args.output.join(RUN_FILE).is_file();
+    let run = if resuming {
+        let run = Run::open(args.output)?;
+        if run.spec.motion_sha256 != motion_sha256 {
+            return Err(Failure::new(
+                format!(
+                    "{} was trained on {} (SHA-256 {}…), not on this motion",
+                    args.output.display(),
+                    run.spec.motion.display(),
+                    &run.spec.motion_sha256[..12]
+                ),
+                "train into a new folder (-o), or pass the run's own motion to resume it",
+            ));
+        }
+        if args.env_config.is_some() || args.ppo_config.is_some() {
+            eprintln!("note: resuming {}; its own env.toml and ppo.toml apply", args.output.display());
+        }
+        run
+    } else {
+        let env_config = read_config(args.env_config, |t, o| Ok(EnvConfig::from_toml(t, o)?))?.unwrap_or_default();
+        let ppo = read_config(args.ppo_config, |t, o| Ok(PpoConfig::from_toml(t, o)?))?.unwrap_or_default();
+        let spec = RunSpec {
+            motion: motion_path.clone(),
+            motion_sha256,
+            robot: args.read.robot.clone(),
+            input_fps: args.read.input_fps,
+            envs: args.envs,
+        };
+        std::fs::create_dir_all(args.output).map_err(|e| {
+            Failure::new(format!("cannot create {}: {e}", args.output.display()), "choose another -o folder")
+        })?;
+        write_text(&args.output.join(ENV_FILE), &env_config.to_toml())?;
+        write_text(&args.output.join(PPO_FILE), &ppo.to_toml())?;
+        write_text(&args.output.join(RUN_FILE), &serde_json::to_string_pretty(&spec).unwrap_or_default())?;
+        Run { dir: args.output.to_owned(), spec, env_config, ppo }
+    };
+
+    let (robot, motion, clips) = load_motion(&motion_path, &run.read_args())?;
+    let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &run.env_config)?)?);
+    let mut env = tracking_env(&robot, reference.clone(), run.env_config.clone(), run.spec.envs)?;
+    let mut trainer = new_trainer(&env, run.ppo.clone());
+    let mut start_iteration = 0;
+    if let Some((iteration, checkpoint)) = latest_checkpoint(&run.dir) {
+        trainer.resume(&checkpoint)?;
+        start_iteration = iteration;
+    }
+    let target = args.iterations.unwrap_or(if args.budget_mins.is_some() { u64::MAX } else { 1000 });
+    let steps_per_iteration = run.spec.envs * trainer.config().steps_per_env;
+    println!(
+        "training {} on {} ({} frames, {:.1} s at {} fps, {} clip{}): {} instances × {} steps per iteration, {} threads, \
+         actor {} / critic {} observations, {} actions",
+        robot.name(),
+        motion_path.display(),
+        reference.frames(),
+        reference.frames() as f64 / reference.fps().get(),
+        reference.fps(),
+        reference.clips().len(),
+        if reference.clips().len() == 1 { "" } else { "s" },
+        run.spec.envs,
+        trainer.config().steps_per_env,
+        threads,
+        env.actor_dim(),
+        env.critic_dim(),
+        env.action_dim()
+    );
+    if start_iteration > 0 {
+        println!("resuming from iteration {start_iteration} ({} samples)", trainer.state.samples);
+    }
+    if start_iteration >= target {
+        println!("already at iteration {start_iteration}; raise --iterations to train further");
+        return Ok(());
+    }
+
+    let curves_path = run.dir.join(CURVES_FILE);
+    let (mut rows, mut wall_secs) = curves_until(&curves_path, start_iteration);
+    INTERRUPTED.store(false, Ordering::SeqCst);
+    // SAFETY: the handler only touches an atomic (and `_exit` on a second signal).
+    unsafe {
+        libc::signal(libc::SIGINT, on_interrupt as *const () as libc::sighandler_t);
+    }
+    let started = Instant::now();
+    let budget = args.budget_mins.map(|m| m * 60.0);
+    let mut last_saved = start_iteration;
+    loop {
+        let stats = trainer.iterate(&mut env);
+        let secs = (stats.env_time + stats.policy_time + stats.update_time).as_secs_f64();
+        wall_secs += secs;
+        rows.push(curve_row(&stats, wall_secs, steps_per_iteration));
+        let done_by_count = stats.iteration >= target;
+        let elapsed = started.elapsed().as_secs_f64();
+        let done_by_budget = budget.is_some_and(|b| elapsed >= b);
+        let interrupted = INTERRUPTED.load(Ordering::SeqCst);
+        let remaining = match budget {
+            Some(b) => (b - elapsed).max(0.0),
+            None => secs * (target - stats.iteration) as f64,
+        };
+        let metric = |name: &str| stats.metrics.iter().find(|(n, _)| n == name).map_or(f64::NAN, |(_, v)| *v);
+        eprintln!(
+            "iter {:>5}{}  reward/step {:.4}  episode {:>4.0} steps, {:>3.0} % failed  body err {:.3} m  joint err {:.3} rad  \
+             lr {:.1e}  std {:.2}  {:>6.0} steps/s  eta {}",
+            stats.iteration,
+            if target == u64::MAX { String::new() } else { format!("/{target}") },
+            stats.mean_step_reward,
+            stats.mean_episode_length.unwrap_or(f64::NAN),
+            100.0 * stats.terminated_fraction.unwrap_or(f64::NAN),
+            metric("body_pos_error_m"),
+            metric("joint_pos_error_rad"),
+            stats.learning_rate,
+            stats.mean_action_std,
+            stats.steps_per_sec(steps_per_iteration),
+            eta(remaining)
+        );
+        let stop = done_by_count || done_by_budget || interrupted;
+        write_curves(&curves_path, &rows)?;
+        if stop || stats.iteration.is_multiple_of(args.checkpoint_every) {
+            save(&trainer, &run.dir, stats.iteration)?;
+            last_saved = stats.iteration;
+        }
+        if stop {
+            let why = if interrupted {
+                "interrupted"
+            } else if done_by_count {
+                "reached --iterations"
+            } else {
+                "budget spent"
+            };
+            println!(
+                "stopped at iteration {} ({why}): {} samples, {:.1} min this run; checkpoint {}",
+                stats.iteration,
+                stats.samples,
+                elapsed / 60.0,
+                checkpoint_dir(&run.dir, last_saved).display()
+            );
+            if interrupted {
+                return Err(Failure::new("interrupted", "run the same command again to resume"));
+            }
+            return Ok(());
+        }
+    }
+}
+
+fn write_curves(path: &Path, rows: &[String]) -> Outcome {
+    let mut text = CURVE_COLUMNS.join(",");
+    text.push('\n');
+    for row in rows {
+        text.push_str(row);
+        text.push('\n');
+    }
+    write_text(path, &text)
+}
+
+/// A checkpoint, then the older ones pruned.
+fn save(trainer: &Trainer<TchActorCritic>, run: &Path, iteration: u64) -> Outcome {
+    trainer.save(&checkpoint_dir(run, iteration))?;
+    let all = checkpoints(run);
+    for (_, old) in all.iter().take(all.len().saturating_sub(1 + KEEP_OLDER_CHECKPOINTS)) {
+        let _ = std::fs::remove_dir_all(old);
+    }
+    let _ = std::io::stdout().flush();
+    Ok(())
+}

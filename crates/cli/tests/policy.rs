@@ -1,0 +1,149 @@
+//! Training, resuming, exporting and evaluating a tracking policy through the CLI, with the
+//! exported ONNX run by ONNX Runtime against the trainer's own policy.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use ort::session::Session;
+use ort::value::Tensor;
+use rand::{Rng, SeedableRng};
+use understudy_formats::mjlab_npz::{ExpectedOrder, read_mjlab_npz};
+use understudy_learn::{PpoConfig, TchActorCritic, Trainer};
+use understudy_robot::Robot;
+
+fn understudy(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_understudy")).args(args).output().expect("run understudy")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = understudy(args);
+    assert!(out.status.success(), "understudy {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+fn onnx_runtime() -> PathBuf {
+    PathBuf::from(env!("UNDERSTUDY_DEPS_DIR")).join("onnxruntime/libonnxruntime.so")
+}
+
+fn curve_iterations(run: &Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(run.join("training.csv")).unwrap();
+    assert!(text.starts_with("iteration,samples,wall_secs,mean_step_reward"), "{text}");
+    text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+}
+
+#[test]
+fn train_resume_export_and_eval_a_tracking_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = dir.path().join("demo");
+    ok(&["demo", "-o", s(&demo)]);
+    let motion = demo.join("wave.npz");
+    let ppo = dir.path().join("ppo.toml");
+    std::fs::write(&ppo, "steps_per_env = 4\nepochs = 1\nminibatches = 2\nactor_hidden = [32]\ncritic_hidden = [32]\n")
+        .unwrap();
+    let run = dir.path().join("run");
+    let common = ["--envs", "4", "--threads", "1", "--checkpoint-every", "1", "--ppo-config", s(&ppo)];
+
+    let mut args = vec!["train", s(&motion), "-o", s(&run), "--iterations", "2"];
+    args.extend(common);
+    let out = ok(&args);
+    assert!(out.contains("4 instances × 4 steps") && out.contains("actor 599 / critic 780"), "{out}");
+    assert_eq!(curve_iterations(&run), vec![1, 2]);
+    assert!(run.join("checkpoints/iter_000002/policy.safetensors").is_file());
+
+    // The same command with a higher target resumes; the older checkpoints are pruned to two.
+    let mut args = vec!["train", s(&motion), "-o", s(&run), "--iterations", "3"];
+    args.extend(common);
+    let out = ok(&args);
+    assert!(out.contains("resuming from iteration 2"), "{out}");
+    assert_eq!(curve_iterations(&run), vec![1, 2, 3]);
+    assert!(!run.join("checkpoints/iter_000001").exists() && run.join("checkpoints/iter_000003").is_dir());
+
+    // Another motion into the same run folder is refused.
+    let out = understudy(&["train", s(&demo.join("human_wave_g1.npz")), "-o", s(&run)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("not on this motion") && stderr.contains("hint:"), "{stderr}");
+
+    let onnx = dir.path().join("policy.onnx");
+    let out = ok(&["export", s(&run), "-o", s(&onnx)]);
+    assert!(out.contains("iteration 3") && out.contains("obs 599 → actions 29"), "{out}");
+
+    ort::init_from(onnx_runtime().display().to_string()).commit().unwrap();
+    let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
+    let meta = session.metadata().unwrap();
+    let field = |key: &str| meta.custom(key).unwrap().unwrap_or_else(|| panic!("no metadata `{key}`"));
+    let robot = Robot::from_name("g1").unwrap();
+    assert_eq!(
+        field("joint_names").split(',').collect::<Vec<_>>(),
+        robot.joint_names().iter().map(String::as_str).collect::<Vec<_>>()
+    );
+    assert_eq!(field("observation_names").split(',').count(), 599);
+    assert_eq!(field("body_names").split(',').count(), 14);
+    assert_eq!(field("anchor_body_name"), "torso_link");
+    for key in ["joint_stiffness", "joint_damping", "default_joint_pos", "action_scale"] {
+        let values: Vec<f64> = field(key).split(',').map(|v| v.parse().unwrap()).collect();
+        assert_eq!(values.len(), 29, "{key}");
+    }
+    assert_eq!(
+        field("default_joint_pos").split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>(),
+        robot.default_joint_pos()
+    );
+    drop(meta);
+
+    // The trainer's own policy from the newest checkpoint, on the same (raw) observations.
+    let config = PpoConfig::from_toml(&std::fs::read_to_string(run.join("ppo.toml")).unwrap(), "ppo.toml").unwrap();
+    let mut trainer = Trainer::new(config.clone(), TchActorCritic::new(599, 780, 29, &config));
+    trainer.resume(&run.join("checkpoints/iter_000003")).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let rows = 5;
+    let obs: Vec<f32> = (0..rows * 599).map(|_| rng.gen_range(-2.0..2.0)).collect();
+    let expected = trainer.policy_actions(&obs);
+    let reference =
+        read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
+    let frames = reference.motion.frames();
+    let time: Vec<f32> = vec![0.0, 1.0, 17.0, (frames - 1) as f32, 1e6];
+    let outputs = session
+        .run(ort::inputs![
+            "obs" => Tensor::from_array(([rows, 599], obs)).unwrap(),
+            "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
+        ])
+        .unwrap();
+    let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
+    let worst = actions.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(worst <= 1e-5, "ONNX Runtime's actions differ from the trainer's by {worst}");
+    let (shape, joint_pos) = outputs["joint_pos"].try_extract_tensor::<f32>().unwrap();
+    assert_eq!(shape.to_vec(), vec![rows as i64, 29]);
+    for (row, &t) in time.iter().enumerate() {
+        let frame = (t as usize).min(frames - 1);
+        for (j, &q) in reference.motion.joint_pos_at(frame).iter().enumerate() {
+            assert!((f64::from(joint_pos[row * 29 + j]) - q).abs() < 1e-6, "joint_pos at step {t}, joint {j}");
+        }
+    }
+    let (shape, _) = outputs["body_quat_w"].try_extract_tensor::<f32>().unwrap();
+    assert_eq!(shape.to_vec(), vec![rows as i64, 14, 4]);
+
+    let report: serde_json::Value =
+        serde_json::from_str(&ok(&["eval", s(&run), "--episodes", "2", "--payload-kg", "0.5", "--json"])).unwrap();
+    assert_eq!(report["episodes"], 2);
+    assert_eq!(report["payload_kg"], 0.5);
+    let success = report["success_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&success));
+    for key in ["body_pos_m", "upper_body_pos_m", "lower_body_pos_m", "joint_pos_rad", "end_effector_pos_m"] {
+        let value = report["errors"][key].as_f64().unwrap();
+        assert!(value.is_finite() && value > 0.0 && value < 2.0, "{key} = {value}");
+    }
+}
+
+#[test]
+fn eval_and_export_name_a_folder_that_is_not_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    for args in [vec!["eval", s(dir.path())], vec!["export", s(dir.path()), "-o", "x.onnx"]] {
+        let out = understudy(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains("run.json") && stderr.contains("hint: "), "{stderr}");
+        assert!(!stderr.contains("panicked"));
+    }
+}
