@@ -1,8 +1,11 @@
-//! `understudy bench env`: the tracking environment's throughput against raw MuJoCo stepping.
+//! `understudy bench env|learn|update`: the tracking environment against raw MuJoCo stepping, the
+//! whole learning loop against the environment alone, and the networks' update on nn.md's workload.
 
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
+use understudy_learn::VecEnv;
 use understudy_motion::Fps;
 use understudy_robot::Robot;
 use understudy_track::{EnvConfig, TrackingReference, bench};
@@ -31,12 +34,7 @@ pub fn env(args: &EnvArgs) -> Outcome {
         }
         None => EnvConfig::default(),
     };
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(threads) = args.threads {
-        pool = pool.num_threads(threads);
-    }
-    let pool =
-        pool.build().map_err(|e| Failure::new(format!("cannot start worker threads: {e}"), "try fewer --threads"))?;
+    let pool = thread_pool(args.threads)?;
     let robot = Robot::from_name(&args.robot)?;
     let control_fps = Fps::new(1.0 / (robot.config().sim.timestep_secs * config.decimation as f64))
         .map_err(|e| Failure::new(e.to_string(), "check timestep and decimation"))?;
@@ -62,5 +60,171 @@ pub fn env(args: &EnvArgs) -> Outcome {
         100.0 * report.reset_share
     );
     println!("  mean episode {:.0} steps, {} diverged", report.mean_episode_steps, report.divergences);
+    Ok(())
+}
+
+pub struct LearnArgs {
+    pub robot: String,
+    pub envs: usize,
+    pub iterations: usize,
+    pub threads: Option<usize>,
+    pub config: Option<PathBuf>,
+    pub json: bool,
+}
+
+/// What `understudy bench learn` measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LearnReport {
+    pub envs: usize,
+    pub threads: usize,
+    pub iterations: usize,
+    pub steps_per_iteration: usize,
+    /// Environment steps per second of the whole loop: rollouts (physics and batched policy
+    /// inference) and PPO updates.
+    pub learning_steps_per_sec: f64,
+    /// The same environment stepped with zero actions, nothing else.
+    pub env_steps_per_sec: f64,
+    pub ratio: f64,
+    /// Shares of the loop's wall time.
+    pub env_share: f64,
+    pub policy_share: f64,
+    pub update_share: f64,
+    /// Shares of the update's network time.
+    pub update_forward_share: f64,
+    pub update_backward_share: f64,
+    pub update_optimizer_share: f64,
+    pub update_secs_per_iteration: f64,
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(threads) = threads {
+        pool = pool.num_threads(threads);
+    }
+    pool.build().map_err(|e| Failure::new(format!("cannot start worker threads: {e}"), "try fewer --threads"))
+}
+
+pub fn learn(args: &LearnArgs) -> Outcome {
+    if args.envs == 0 || args.iterations == 0 {
+        return Err(Failure::new(
+            "--envs and --iterations must be at least 1",
+            "e.g. `understudy bench learn --envs 64`",
+        ));
+    }
+    let config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| {
+                Failure::new(format!("cannot read {}: {e}", path.display()), "pass an environment config TOML file")
+            })?;
+            EnvConfig::from_toml(&text, &path.display().to_string())?
+        }
+        None => EnvConfig::default(),
+    };
+    let pool = thread_pool(args.threads)?;
+    let threads = pool.current_num_threads();
+    understudy_learn::set_backend_threads(threads);
+    let robot = Robot::from_name(&args.robot)?;
+    let reference =
+        Arc::new(TrackingReference::standing(&robot, 10.0, crate::policy_run::control_fps(&robot, &config)?)?);
+    let report = pool.install(|| -> Result<LearnReport, Failure> {
+        let mut env = crate::policy_run::tracking_env(&robot, reference.clone(), config.clone(), args.envs)?;
+        let mut trainer = crate::policy_run::new_trainer(&env, understudy_learn::PpoConfig::default());
+        trainer.iterate(&mut env);
+        let (mut env_time, mut policy_time, mut update_time) = (Duration::ZERO, Duration::ZERO, Duration::ZERO);
+        let mut split = understudy_learn::UpdateTimes::default();
+        for _ in 0..args.iterations {
+            let stats = trainer.iterate(&mut env);
+            env_time += stats.env_time;
+            policy_time += stats.policy_time;
+            update_time += stats.update_time;
+            split += stats.update_split;
+        }
+        let steps_per_iteration = args.envs * trainer.config().steps_per_env;
+        let total_steps = steps_per_iteration * args.iterations;
+        let mut bare = crate::policy_run::tracking_env(&robot, reference.clone(), config.clone(), args.envs)?;
+        let zeros = vec![0.0f32; args.envs * bare.action_dim()];
+        let tick = Instant::now();
+        for _ in 0..total_steps / args.envs {
+            bare.step(&zeros);
+        }
+        let env_only = tick.elapsed().as_secs_f64();
+        let loop_secs = (env_time + policy_time + update_time).as_secs_f64();
+        let network = split.total().as_secs_f64().max(1e-12);
+        let learning = total_steps as f64 / loop_secs;
+        let env_rate = total_steps as f64 / env_only;
+        Ok(LearnReport {
+            envs: args.envs,
+            threads,
+            iterations: args.iterations,
+            steps_per_iteration,
+            learning_steps_per_sec: learning,
+            env_steps_per_sec: env_rate,
+            ratio: learning / env_rate,
+            env_share: env_time.as_secs_f64() / loop_secs,
+            policy_share: policy_time.as_secs_f64() / loop_secs,
+            update_share: update_time.as_secs_f64() / loop_secs,
+            update_forward_share: split.forward.as_secs_f64() / network,
+            update_backward_share: split.backward.as_secs_f64() / network,
+            update_optimizer_share: split.optimizer.as_secs_f64() / network,
+            update_secs_per_iteration: update_time.as_secs_f64() / args.iterations as f64,
+        })
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+        return Ok(());
+    }
+    println!(
+        "PPO on the tracking env, {} instances × {} steps per iteration, {} threads, {} iterations",
+        report.envs,
+        report.steps_per_iteration / report.envs,
+        report.threads,
+        report.iterations
+    );
+    println!("  learning steps/s       {:>10.0}  (rollouts + updates)", report.learning_steps_per_sec);
+    println!("  env-only steps/s       {:>10.0}", report.env_steps_per_sec);
+    println!("  ratio                  {:>10.3}", report.ratio);
+    println!(
+        "  loop time: env {:.1} %, policy inference {:.1} %, update {:.1} % ({:.2} s per iteration)",
+        100.0 * report.env_share,
+        100.0 * report.policy_share,
+        100.0 * report.update_share,
+        report.update_secs_per_iteration
+    );
+    println!(
+        "  update network time: forward {:.1} %, backward {:.1} %, optimizer {:.1} %",
+        100.0 * report.update_forward_share,
+        100.0 * report.update_backward_share,
+        100.0 * report.update_optimizer_share
+    );
+    Ok(())
+}
+
+pub struct UpdateArgs {
+    pub workload: understudy_learn::bench::UpdateWorkload,
+    pub threads: Option<usize>,
+    pub json: bool,
+}
+
+pub fn update(args: &UpdateArgs) -> Outcome {
+    let w = args.workload;
+    if w.batch == 0 || w.reps == 0 || w.actor_obs == 0 || w.critic_obs == 0 || w.actions == 0 {
+        return Err(Failure::new("sizes and --reps must be at least 1", "the defaults are nn.md's workload"));
+    }
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let report = understudy_learn::bench::update(w, &understudy_learn::PpoConfig::default(), threads);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+        return Ok(());
+    }
+    println!(
+        "PPO networks (libtorch): actor {} → [512, 256, 128] → {}, critic {} → [512, 256, 128] → 1, {} threads",
+        w.actor_obs, w.actions, w.critic_obs, threads
+    );
+    println!(
+        "  train step, {} rows     {:>8.1} ms  (forward {:.1}, backward {:.1}, optimizer {:.1})",
+        w.batch, report.train_step_ms, report.forward_ms, report.backward_ms, report.optimizer_ms
+    );
+    println!("  actor inference, {} rows {:>6.1} ms", w.infer_rows, report.infer_ms);
+    println!("  one PPO update (5 × 4 steps) {:>5.1} s", report.ppo_update_secs);
     Ok(())
 }

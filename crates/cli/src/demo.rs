@@ -1,8 +1,8 @@
 //! `understudy demo`: the built-in examples, end to end, offline. It grows as stages land; today it
 //! authors a human wave (written and read back as BVH) and retargets it onto the G1 with a quality
 //! report, authors a G1 clip from keyframes, writes it in every robot format the trainers and
-//! retargeters use, reads each file back, checks it against forward kinematics, and writes the
-//! robot's MJCF.
+//! retargeters use, reads each file back, checks it against forward kinematics, writes the
+//! robot's MJCF, and runs a few PPO iterations on the clip, exported as ONNX and evaluated.
 
 use std::path::Path;
 use std::time::Instant;
@@ -83,9 +83,41 @@ pub fn run(dir: &Path) -> Outcome {
     let scene = dir.join("g1_scene.xml");
     crate::robot_cmd::write_mjcf(&robot, &scene)?;
     println!("  {:<14} MJCF with actuators, floor, options, default keyframe", "g1_scene.xml");
+    learn_example(dir, &args)?;
     println!();
     println!("done in {:.1} s; outputs in {}", started.elapsed().as_secs_f64(), dir.display());
     Ok(())
+}
+
+/// A few PPO iterations on the wave, exported and evaluated: the learning chain end to end, not a
+/// trained policy (that takes hours here: `understudy train wave.npz -o run --budget-mins 120`).
+fn learn_example(dir: &Path, read: &ReadArgs) -> Outcome {
+    println!();
+    println!("learning (a smoke run of the chain; see docs/RESULTS.md for real training):");
+    let run = dir.join("policy_run");
+    let _ = std::fs::remove_dir_all(&run);
+    crate::train_cmd::run(&crate::train_cmd::TrainArgs {
+        motion: &dir.join("wave.npz"),
+        output: &run,
+        envs: 32,
+        iterations: Some(3),
+        budget_mins: None,
+        checkpoint_every: 3,
+        env_config: None,
+        ppo_config: None,
+        threads: None,
+        read,
+    })?;
+    crate::export_cmd::run(&run, &dir.join("policy.onnx"))?;
+    crate::eval_cmd::run(&crate::eval_cmd::EvalArgs {
+        run: &run,
+        motion: None,
+        episodes: 4,
+        payload_kg: None,
+        payload_body: "right_hand",
+        clean: false,
+        json: false,
+    })
 }
 
 /// The authored human wave: BVH out and back in, retargeted, written as an mjlab npz.

@@ -204,6 +204,47 @@ enum Command {
 
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
+    /// The learning loop's env steps/s (rollouts and PPO updates) vs the env alone, with the
+    /// loop's and the update's time split.
+    Learn {
+        #[arg(long, default_value = "g1")]
+        robot: String,
+        #[arg(long, default_value_t = 64)]
+        envs: usize,
+        /// Timed iterations (after one to warm up).
+        #[arg(long, default_value_t = 5)]
+        iterations: usize,
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Environment config (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// One PPO minibatch step and one batched actor inference on synthetic data, at the sizes
+    /// PyTorch was measured on (`../shared/reference/nn.md`).
+    Update {
+        #[arg(long, default_value_t = 300)]
+        actor_obs: usize,
+        #[arg(long, default_value_t = 450)]
+        critic_obs: usize,
+        #[arg(long, default_value_t = 29)]
+        actions: usize,
+        /// Minibatch rows.
+        #[arg(long, default_value_t = 24_576)]
+        batch: usize,
+        /// Inference rows.
+        #[arg(long, default_value_t = 4096)]
+        infer_rows: usize,
+        /// Timed repetitions (the median is reported).
+        #[arg(long, default_value_t = 12)]
+        reps: usize,
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Tracking-environment steps/s vs raw `mj_step` on the same scene and threads.
     Env {
         #[arg(long, default_value = "g1")]
@@ -361,6 +402,23 @@ fn main() -> ExitCode {
             })
         }
         Command::Export { run, output } => export_cmd::run(&run, &output),
+        Command::Bench { command: BenchCommand::Learn { robot, envs, iterations, threads, config, json } } => {
+            bench_cmd::learn(&bench_cmd::LearnArgs { robot, envs, iterations, threads, config, json })
+        }
+        Command::Bench {
+            command: BenchCommand::Update { actor_obs, critic_obs, actions, batch, infer_rows, reps, threads, json },
+        } => bench_cmd::update(&bench_cmd::UpdateArgs {
+            workload: understudy_learn::bench::UpdateWorkload {
+                actor_obs,
+                critic_obs,
+                actions,
+                batch,
+                infer_rows,
+                reps,
+            },
+            threads,
+            json,
+        }),
         Command::Demo { output } => demo::run(&output),
     };
     match outcome {

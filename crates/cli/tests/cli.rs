@@ -1,20 +1,13 @@
 //! Whole CLI runs: the commands a user types, their output, their errors, and the files they
 //! write checked by independent readers (Python numpy, pickle and mujoco).
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
+use common::{ok, s, understudy};
 use rand::{Rng, SeedableRng};
-
-fn understudy(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_understudy")).args(args).output().expect("run understudy")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = understudy(args);
-    assert!(out.status.success(), "understudy {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
 /// Runs a command that must fail; returns stderr, which must be `error: …` then `hint: …`.
 fn fails(args: &[&str]) -> String {
@@ -32,10 +25,6 @@ fn python(script: &str, args: &[&str]) -> String {
     let out = Command::new(understudy_testdata::check_python()).arg(&script).args(args).output().unwrap();
     assert!(out.status.success(), "{script:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout).unwrap()
-}
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
 }
 
 /// A G1 CSV with a moving, turning root and joints across their ranges (seeded).
@@ -216,9 +205,12 @@ fn bvh_converts_to_native_and_back_losslessly() {
 fn the_demo_writes_every_format() {
     let dir = understudy_testdata::scratch_dir("cli_demo");
     let text = ok(&["demo", "-o", s(&dir)]);
-    for file in ["wave.csv", "wave.npz", "wave.pkl", "wave.umotion", "g1_scene.xml"] {
+    for file in ["wave.csv", "wave.npz", "wave.pkl", "wave.umotion", "g1_scene.xml", "policy.onnx"] {
         assert!(dir.join(file).is_file(), "{file} missing\n{text}");
     }
+    let curves = std::fs::read_to_string(dir.join("policy_run/training.csv")).unwrap();
+    assert_eq!(curves.lines().count(), 1 + 3, "a header and three iterations:\n{curves}");
+    assert!(text.contains("success rate") && text.contains("body position MAE"), "{text}");
     let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&dir.join("wave.npz")), "--json"])).unwrap();
     assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
 

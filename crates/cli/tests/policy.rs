@@ -1,29 +1,17 @@
 //! Training, resuming, exporting and evaluating a tracking policy through the CLI, with the
 //! exported ONNX run by ONNX Runtime against the trainer's own policy.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
+use std::path::{Path, PathBuf};
+
+use common::{ok, s, understudy};
 use ort::session::Session;
 use ort::value::Tensor;
 use rand::{Rng, SeedableRng};
 use understudy_formats::mjlab_npz::{ExpectedOrder, read_mjlab_npz};
 use understudy_learn::{PpoConfig, TchActorCritic, Trainer};
 use understudy_robot::Robot;
-
-fn understudy(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_understudy")).args(args).output().expect("run understudy")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = understudy(args);
-    assert!(out.status.success(), "understudy {args:?} failed:\n{}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn s(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
 
 fn onnx_runtime() -> PathBuf {
     PathBuf::from(env!("UNDERSTUDY_DEPS_DIR")).join("onnxruntime/libonnxruntime.so")

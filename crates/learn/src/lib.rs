@@ -18,6 +18,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
 mod backend;
+pub mod bench;
 mod config;
 mod env;
 mod error;

@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tch::nn::{self, Init};
 use tch::{Device, Kind, Tensor};
 
 use crate::{
@@ -20,30 +19,53 @@ const ADAM_EPS: f64 = 1e-8;
 const LOG_SQRT_2PI: f64 = 0.918_938_533_204_672_7;
 
 /// Actor MLP, critic MLP and a learned state-independent log standard deviation, trained by Adam.
+///
+/// Every parameter is its own autograd leaf whose storage lies in one flat buffer: the backward pass
+/// accumulates per-parameter gradients as usual, and clipping and Adam are a handful of
+/// whole-buffer operations on the flat buffer instead of a handful per tensor (what
+/// `torch.optim`'s fused and foreach paths achieve in Python).
 pub struct TchActorCritic {
     device: Device,
-    actor: Vec<(Tensor, Tensor)>,
-    critic: Vec<(Tensor, Tensor)>,
-    log_std: Tensor,
-    /// Every trainable tensor by name (sorted: a fixed order for the optimizer and checkpoints).
-    params: Vec<(String, Tensor)>,
-    adam_m: Vec<Tensor>,
-    adam_v: Vec<Tensor>,
+    flat: Tensor,
+    flat_grad: Tensor,
+    params: Vec<Tensor>,
+    slots: Vec<Slot>,
+    /// Slot indices of (weight, bias) per layer.
+    actor: Vec<(usize, usize)>,
+    critic: Vec<(usize, usize)>,
+    log_std: usize,
+    adam_m: Tensor,
+    adam_v: Tensor,
     adam_step: i64,
     dims: (usize, usize, usize),
 }
 
-/// An MLP whose weights and biases are drawn as PyTorch's `nn.Linear` draws them (uniform in
-/// ±1/√fan_in, what rsl_rl gets), from our own generator: libtorch's is global, so two networks
-/// built at once on different threads would otherwise race for it.
+/// A named parameter's place in the flat buffer.
+#[derive(Debug, Clone)]
+struct Slot {
+    name: String,
+    offset: i64,
+    shape: Vec<i64>,
+}
+
+impl Slot {
+    fn numel(&self) -> i64 {
+        self.shape.iter().product()
+    }
+}
+
+/// Appends an MLP's slots and initial values. Weights and biases are drawn as PyTorch's
+/// `nn.Linear` draws them (uniform in ±1/√fan_in, what rsl_rl gets), from our own generator:
+/// libtorch's is global, so two networks built at once on different threads would race for it.
 fn mlp(
-    vs: &nn::Path<'_>,
     name: &str,
     inputs: usize,
     hidden: &[usize],
     outputs: usize,
     rng: &mut ChaCha8Rng,
-) -> Vec<(Tensor, Tensor)> {
+    slots: &mut Vec<Slot>,
+    values: &mut Vec<f32>,
+) -> Vec<(usize, usize)> {
     let mut widths = vec![inputs];
     widths.extend_from_slice(hidden);
     widths.push(outputs);
@@ -52,29 +74,26 @@ fn mlp(
         .enumerate()
         .map(|(k, w)| {
             let bound = 1.0 / (w[0].max(1) as f32).sqrt();
-            let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.gen_range(-bound..=bound)).collect() };
-            let (weight, bias) = (draw(w[0] * w[1]), draw(w[1]));
-            let path = vs / name / k;
-            let ws = path.var("weight", &[w[1] as i64, w[0] as i64], Init::Const(0.0));
-            let bs = path.var("bias", &[w[1] as i64], Init::Const(0.0));
-            tch::no_grad(|| {
-                ws.shallow_clone().copy_(&Tensor::from_slice(&weight).reshape([w[1] as i64, w[0] as i64]));
-                bs.shallow_clone().copy_(&Tensor::from_slice(&bias));
-            });
-            (ws, bs)
+            let mut add = |param: &str, shape: Vec<i64>| {
+                pad_to_alignment(values);
+                let slot = Slot { name: format!("{name}.{k}.{param}"), offset: values.len() as i64, shape };
+                values.extend((0..slot.numel()).map(|_| rng.gen_range(-bound..=bound)));
+                slots.push(slot);
+                slots.len() - 1
+            };
+            let weight = add("weight", vec![w[1] as i64, w[0] as i64]);
+            let bias = add("bias", vec![w[1] as i64]);
+            (weight, bias)
         })
         .collect()
 }
 
-fn forward(layers: &[(Tensor, Tensor)], x: &Tensor) -> Tensor {
-    let mut h = x.shallow_clone();
-    for (k, (w, b)) in layers.iter().enumerate() {
-        h = h.linear(w, Some(b));
-        if k + 1 < layers.len() {
-            h = h.elu();
-        }
-    }
-    h
+/// Every parameter starts on a 64-byte boundary of the flat buffer, as separately allocated
+/// tensors do (GEMM kernels are measurably slower on misaligned operands).
+const ALIGN_FLOATS: usize = 16;
+
+fn pad_to_alignment(values: &mut Vec<f32>) {
+    values.resize(values.len().next_multiple_of(ALIGN_FLOATS), 0.0);
 }
 
 fn to_vec(t: &Tensor) -> Vec<f32> {
@@ -83,18 +102,6 @@ fn to_vec(t: &Tensor) -> Vec<f32> {
 
 fn scalar(t: &Tensor) -> f64 {
     t.double_value(&[])
-}
-
-fn weights(layers: &[(Tensor, Tensor)]) -> MlpWeights {
-    MlpWeights {
-        layers: layers
-            .iter()
-            .map(|(w, b)| {
-                let size = w.size();
-                Dense { inputs: size[1] as usize, outputs: size[0] as usize, weight: to_vec(w), bias: to_vec(b) }
-            })
-            .collect(),
-    }
 }
 
 impl TchActorCritic {
@@ -111,21 +118,30 @@ impl TchActorCritic {
         device: Device,
     ) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let vs = nn::VarStore::new(device);
-        let root = vs.root();
-        let actor = mlp(&root, "actor", actor_dim, &config.actor_hidden, action_dim, &mut rng);
-        let critic = mlp(&root, "critic", critic_dim, &config.critic_hidden, 1, &mut rng);
-        let log_std = root.var("log_std", &[action_dim as i64], Init::Const(config.init_std.ln()));
-        let params: Vec<(String, Tensor)> =
-            vs.variables().into_iter().collect::<BTreeMap<_, _>>().into_iter().collect();
-        let adam_m = params.iter().map(|(_, p)| p.zeros_like()).collect();
-        let adam_v = params.iter().map(|(_, p)| p.zeros_like()).collect();
+        let (mut slots, mut values) = (Vec::new(), Vec::new());
+        let actor = mlp("actor", actor_dim, &config.actor_hidden, action_dim, &mut rng, &mut slots, &mut values);
+        let critic = mlp("critic", critic_dim, &config.critic_hidden, 1, &mut rng, &mut slots, &mut values);
+        pad_to_alignment(&mut values);
+        slots.push(Slot { name: "log_std".into(), offset: values.len() as i64, shape: vec![action_dim as i64] });
+        values.extend(std::iter::repeat_n(config.init_std.ln() as f32, action_dim));
+        let log_std = slots.len() - 1;
+        let flat = Tensor::from_slice(&values).to_device(device);
+        let params = slots
+            .iter()
+            .map(|s| flat.narrow(0, s.offset, s.numel()).view(s.shape.as_slice()).detach().set_requires_grad(true))
+            .collect();
+        let flat_grad = flat.zeros_like();
+        let adam_m = flat.zeros_like();
+        let adam_v = flat.zeros_like();
         Self {
             device,
+            flat,
+            flat_grad,
+            params,
+            slots,
             actor,
             critic,
             log_std,
-            params,
             adam_m,
             adam_v,
             adam_step: 0,
@@ -133,47 +149,104 @@ impl TchActorCritic {
         }
     }
 
+    fn param(&self, slot: usize) -> Tensor {
+        self.params[slot].shallow_clone()
+    }
+
+    /// The parameters' gradients, gathered into the flat gradient buffer (padding stays zero).
+    fn gather_gradient(&mut self) {
+        tch::no_grad(|| {
+            for (slot, p) in self.slots.iter().zip(&self.params) {
+                let g = p.grad();
+                let mut target = self.flat_grad.narrow(0, slot.offset, slot.numel());
+                if g.defined() {
+                    target.copy_(&g.reshape([-1]));
+                } else {
+                    let _ = target.zero_();
+                }
+            }
+        });
+    }
+
+    fn forward(&self, layers: &[(usize, usize)], x: &Tensor) -> Tensor {
+        let mut h = x.shallow_clone();
+        for (k, &(w, b)) in layers.iter().enumerate() {
+            h = h.linear(&self.param(w), Some(self.param(b)));
+            if k + 1 < layers.len() {
+                h = h.elu();
+            }
+        }
+        h
+    }
+
+    fn weights(&self, layers: &[(usize, usize)]) -> MlpWeights {
+        tch::no_grad(|| MlpWeights {
+            layers: layers
+                .iter()
+                .map(|&(w, b)| {
+                    let shape = &self.slots[w].shape;
+                    Dense {
+                        inputs: shape[1] as usize,
+                        outputs: shape[0] as usize,
+                        weight: to_vec(&self.param(w)),
+                        bias: to_vec(&self.param(b)),
+                    }
+                })
+                .collect(),
+        })
+    }
+
+    /// `data` as a `rows × width` tensor. On the CPU the tensor reads `data` in place (no copy of a
+    /// minibatch's tens of megabytes); every caller drops it, and whatever autograd saved from it,
+    /// before returning, so it never outlives the borrow.
     fn rows(&self, data: &[f32], width: usize) -> Tensor {
         let rows = data.len().checked_div(width).unwrap_or(0);
-        Tensor::from_slice(data).reshape([rows as i64, width as i64]).to_device(self.device)
+        let shape = [rows as i64, width as i64];
+        if self.device == Device::Cpu {
+            // SAFETY: `data` holds rows × width contiguous f32s and outlives the tensor (see above);
+            // nothing writes through it.
+            let borrowed = unsafe {
+                Tensor::f_from_blob(data.as_ptr().cast(), &shape, &[width as i64, 1], Kind::Float, Device::Cpu)
+            };
+            if let Ok(t) = borrowed {
+                return t;
+            }
+        }
+        Tensor::from_slice(data).reshape(shape).to_device(self.device)
     }
 
     fn column(&self, data: &[f32]) -> Tensor {
-        Tensor::from_slice(data).to_device(self.device)
+        self.rows(data, 1).reshape([-1])
     }
 
-    fn clip_gradients(&mut self, max_norm: f64) -> f64 {
+    /// Scales the gradient to at most `max_norm`; returns its norm before.
+    fn clip_gradient(&mut self, max_norm: f64) -> f64 {
         tch::no_grad(|| {
-            let grads: Vec<Tensor> = self.params.iter().map(|(_, p)| p.grad()).filter(Tensor::defined).collect();
-            let total: f64 = grads.iter().map(|g| scalar(&g.square().sum(Kind::Double))).sum::<f64>().sqrt();
+            let mut grad = self.flat_grad.shallow_clone();
+            let total = scalar(&grad.norm());
             if total > max_norm {
-                let coef = max_norm / (total + 1e-6);
-                for mut g in grads {
-                    let _ = g.g_mul_scalar_(coef);
-                }
+                let _ = grad.g_mul_scalar_(max_norm / (total + 1e-6));
             }
             total
         })
     }
 
-    fn adam_step(&mut self, lr: f64) {
+    /// Adam (PyTorch's defaults) on the whole flat buffer.
+    fn adam(&mut self, lr: f64) {
         tch::no_grad(|| {
+            let grad = &self.flat_grad;
             self.adam_step += 1;
             let (b1, b2) = ADAM_BETAS;
             let bias1 = 1.0 - b1.powi(self.adam_step as i32);
             let bias2 = 1.0 - b2.powi(self.adam_step as i32);
-            for (k, (_, p)) in self.params.iter_mut().enumerate() {
-                let g = p.grad();
-                if !g.defined() {
-                    continue;
-                }
-                let _ = self.adam_m[k].g_mul_scalar_(b1);
-                let _ = self.adam_m[k].g_add_(&(&g * (1.0 - b1)));
-                let _ = self.adam_v[k].g_mul_scalar_(b2);
-                let _ = self.adam_v[k].g_add_(&(g.square() * (1.0 - b2)));
-                let denom = self.adam_v[k].sqrt() / bias2.sqrt() + ADAM_EPS;
-                let _ = p.g_sub_(&(&self.adam_m[k] / denom * (lr / bias1)));
-            }
+            let _ = self.adam_m.lerp_(grad, 1.0 - b1);
+            let _ = self.adam_v.lerp_(&grad.square(), 1.0 - b2);
+            let mut denom = self.adam_v.sqrt();
+            let _ = denom.g_div_scalar_(bias2.sqrt());
+            let _ = denom.g_add_scalar_(ADAM_EPS);
+            let mut step = &self.adam_m / &denom;
+            let _ = step.g_mul_scalar_(lr / bias1);
+            let _ = self.flat.g_sub_(&step);
         });
     }
 }
@@ -194,27 +267,27 @@ impl ActorCritic for TchActorCritic {
     fn act(&self, actor_obs: &[f32], noise: &[f32]) -> Acted {
         tch::no_grad(|| {
             let obs = self.rows(actor_obs, self.dims.0);
-            let mean = forward(&self.actor, &obs);
+            let mean = self.forward(&self.actor, &obs);
             let noise = self.rows(noise, self.dims.2);
-            let std = self.log_std.exp();
+            let log_std = self.param(self.log_std);
+            let std = log_std.exp();
             let actions = &mean + &std * &noise;
             // (a − μ)/σ is the noise itself.
-            let log_prob =
-                (noise.square() * -0.5 - &self.log_std - LOG_SQRT_2PI).sum_dim_intlist(1, false, Kind::Float);
+            let log_prob = (noise.square() * -0.5 - &log_std - LOG_SQRT_2PI).sum_dim_intlist(1, false, Kind::Float);
             Acted { actions: to_vec(&actions), log_prob: to_vec(&log_prob), mean: to_vec(&mean), std: to_vec(&std) }
         })
     }
 
     fn mean_action(&self, actor_obs: &[f32]) -> Vec<f32> {
-        tch::no_grad(|| to_vec(&forward(&self.actor, &self.rows(actor_obs, self.dims.0))))
+        tch::no_grad(|| to_vec(&self.forward(&self.actor, &self.rows(actor_obs, self.dims.0))))
     }
 
     fn values(&self, critic_obs: &[f32]) -> Vec<f32> {
-        tch::no_grad(|| to_vec(&forward(&self.critic, &self.rows(critic_obs, self.dims.1))))
+        tch::no_grad(|| to_vec(&self.forward(&self.critic, &self.rows(critic_obs, self.dims.1))))
     }
 
     fn action_std(&self) -> Vec<f32> {
-        tch::no_grad(|| to_vec(&self.log_std.exp()))
+        tch::no_grad(|| to_vec(&self.param(self.log_std).exp()))
     }
 
     fn ppo_step(&mut self, batch: &Minibatch<'_>, config: &PpoConfig, lr: &mut AdaptiveLr) -> StepStats {
@@ -230,8 +303,8 @@ impl ActorCritic for TchActorCritic {
         let advantages = self.column(batch.advantages);
         let returns = self.column(batch.returns);
 
-        let mean = forward(&self.actor, &obs);
-        let log_std = self.log_std.expand_as(&mean);
+        let mean = self.forward(&self.actor, &obs);
+        let log_std = self.param(self.log_std).expand_as(&mean);
         let std = log_std.exp();
         let log_prob = (((&actions - &mean) / &std).square() * -0.5 - &log_std - LOG_SQRT_2PI).sum_dim_intlist(
             1,
@@ -256,7 +329,7 @@ impl ActorCritic for TchActorCritic {
         let surrogate = (-&advantages * &ratio)
             .maximum(&(-&advantages * ratio.clamp(1.0 - config.clip, 1.0 + config.clip)))
             .mean(Kind::Float);
-        let value = forward(&self.critic, &critic_obs).squeeze_dim(1);
+        let value = self.forward(&self.critic, &critic_obs).squeeze_dim(1);
         let value_loss = if config.clipped_value_loss {
             let clipped = &old_values + (&value - &old_values).clamp(-config.clip, config.clip);
             (&value - &returns).square().maximum(&(clipped - &returns).square()).mean(Kind::Float)
@@ -266,14 +339,15 @@ impl ActorCritic for TchActorCritic {
         let loss = &surrogate + &value_loss * config.value_coef - &entropy * config.entropy_coef;
         let forward_done = Instant::now();
 
-        for (_, p) in &mut self.params {
+        for p in &mut self.params {
             p.zero_grad();
         }
         loss.backward();
         let backward_done = Instant::now();
 
-        let grad_norm = self.clip_gradients(config.max_grad_norm);
-        self.adam_step(lr.lr);
+        self.gather_gradient();
+        let grad_norm = self.clip_gradient(config.max_grad_norm);
+        self.adam(lr.lr);
         let optimizer_done = Instant::now();
 
         StepStats {
@@ -291,12 +365,11 @@ impl ActorCritic for TchActorCritic {
     }
 
     fn save(&self, path: &Path) -> Result<(), LearnError> {
-        let mut named: Vec<(String, Tensor)> = Vec::new();
-        for (k, (name, p)) in self.params.iter().enumerate() {
-            named.push((name.clone(), p.detach()));
-            named.push((format!("adam.m.{name}"), self.adam_m[k].shallow_clone()));
-            named.push((format!("adam.v.{name}"), self.adam_v[k].shallow_clone()));
-        }
+        let mut named: Vec<(String, Tensor)> = tch::no_grad(|| {
+            (0..self.slots.len()).map(|k| (self.slots[k].name.clone(), self.param(k).detach().copy())).collect()
+        });
+        named.push(("adam.m".into(), self.adam_m.shallow_clone()));
+        named.push(("adam.v".into(), self.adam_v.shallow_clone()));
         named.push(("adam.step".into(), Tensor::from_slice(&[self.adam_step])));
         Tensor::write_safetensors(&named, path).map_err(|e| LearnError::io(path, e))
     }
@@ -305,40 +378,33 @@ impl ActorCritic for TchActorCritic {
         let bad = |message: String| LearnError::Checkpoint { path: path.into(), message };
         let stored: BTreeMap<String, Tensor> =
             Tensor::read_safetensors(path).map_err(|e| bad(e.to_string()))?.into_iter().collect();
-        let fetch = |name: &str, like: &Tensor| -> Result<Tensor, LearnError> {
+        let fetch = |name: &str, shape: &[i64]| -> Result<Tensor, LearnError> {
             let t = stored.get(name).ok_or_else(|| bad(format!("has no tensor `{name}`")))?;
-            if t.size() != like.size() {
+            if t.size() != shape {
                 return Err(bad(format!(
-                    "`{name}` has shape {:?}, this policy's is {:?} (different network sizes or task?)",
-                    t.size(),
-                    like.size()
+                    "`{name}` has shape {:?}, this policy's is {shape:?} (different network sizes or task?)",
+                    t.size()
                 )));
             }
             Ok(t.to_device(self.device))
         };
-        let mut loaded = Vec::new();
-        for (k, (name, p)) in self.params.iter().enumerate() {
-            loaded.push((
-                fetch(name, p)?,
-                fetch(&format!("adam.m.{name}"), p)?,
-                fetch(&format!("adam.v.{name}"), p)?,
-                k,
-            ));
-        }
+        let values = self.slots.iter().map(|slot| fetch(&slot.name, &slot.shape)).collect::<Result<Vec<_>, _>>()?;
+        let total = self.flat.size();
+        let (m, v) = (fetch("adam.m", &total)?, fetch("adam.v", &total)?);
         let step = stored.get("adam.step").ok_or_else(|| bad("has no tensor `adam.step`".into()))?.int64_value(&[0]);
         tch::no_grad(|| {
-            for (value, m, v, k) in loaded {
-                self.params[k].1.copy_(&value);
-                self.adam_m[k].copy_(&m);
-                self.adam_v[k].copy_(&v);
+            for (k, value) in values.iter().enumerate() {
+                self.param(k).copy_(value);
             }
+            self.adam_m.copy_(&m);
+            self.adam_v.copy_(&v);
         });
         self.adam_step = step;
         Ok(())
     }
 
     fn actor_weights(&self) -> MlpWeights {
-        weights(&self.actor)
+        self.weights(&self.actor)
     }
 }
 
