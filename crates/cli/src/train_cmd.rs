@@ -184,7 +184,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     let target = args.iterations.unwrap_or(if args.budget_mins.is_some() { u64::MAX } else { 1000 });
     let steps_per_iteration = run.spec.envs * trainer.config().steps_per_env;
     println!(
-        "training {} on {} ({} frames, {:.1} s at {} fps, {} clip{}): {} instances × {} steps per iteration, {} threads, \
+        "training {} on {} ({} frames, {:.1} s at {} fps, {} clip{}): {} instances × {} steps per iteration, {} thread{}, \
          actor {} / critic {} observations, {} actions",
         robot.name(),
         motion_path.display(),
@@ -196,6 +196,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         run.spec.envs,
         trainer.config().steps_per_env,
         threads,
+        if threads == 1 { "" } else { "s" },
         env.actor_dim(),
         env.critic_dim(),
         env.action_dim()

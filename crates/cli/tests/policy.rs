@@ -126,6 +126,20 @@ fn train_resume_export_and_eval_a_tracking_policy() {
 }
 
 #[test]
+fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
+    let dir = tempfile::tempdir().unwrap();
+    let demo = dir.path().join("demo");
+    ok(&["demo", "-o", s(&demo)]);
+    let wave = demo.join("wave.npz");
+    let sequence = dir.path().join("twice.npz");
+    ok(&["stitch", s(&wave), s(&wave), "-o", s(&sequence)]);
+    let run = dir.path().join("run");
+    let out = ok(&["train", s(&sequence), "-o", s(&run), "--envs", "2", "--iterations", "1", "--threads", "1"]);
+    // Two clips and the transition between them.
+    assert!(out.contains("3 clips") && out.contains("1 thread,"), "{out}");
+}
+
+#[test]
 fn eval_and_export_name_a_folder_that_is_not_a_run() {
     let dir = tempfile::tempdir().unwrap();
     for args in [vec!["eval", s(dir.path())], vec!["export", s(dir.path()), "-o", "x.onnx"]] {
