@@ -87,13 +87,7 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
         config.payload.push(Payload { body: args.payload_body.to_owned(), mass_kg: payload_kg });
     }
     let mut env = tracking_env(&robot, reference.clone(), config, args.episodes)?;
-    let (trainer, iteration) = run.load_policy(&robot)?;
-    if trainer.backend_dims() != (env.actor_dim(), env.critic_dim(), env.action_dim()) {
-        return Err(Failure::new(
-            format!("the policy of {} does not fit this task's observations", args.run.display()),
-            "evaluate with the robot and env.toml it was trained with",
-        ));
-    }
+    let (trainer, iteration) = run.load_policy(&env)?;
 
     let spec = env.env.spec().clone();
     let groups = &robot.config().body_groups;

@@ -29,16 +29,10 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
     }
     let (robot, motion, clips) = load_motion(&run.spec.motion, &run.read_args())?;
     let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &run.env_config)?)?);
-    let probe = tracking_env(&robot, reference.clone(), run.env_config.clone(), 1)?;
-    let (trainer, iteration) = run.load_policy(&robot)?;
-    if trainer.backend_dims() != (probe.actor_dim(), probe.critic_dim(), probe.action_dim()) {
-        return Err(Failure::new(
-            format!("the checkpoint's network does not fit {}'s task", run_dir.display()),
-            "the run folder's env.toml was edited after training; restore it",
-        ));
-    }
+    let env = tracking_env(&robot, reference.clone(), run.env_config.clone(), 1)?;
+    let (trainer, iteration) = run.load_policy(&env)?;
 
-    let spec = probe.env.spec();
+    let spec = env.env.spec();
     let frames = reference.frames();
     let tracked = &spec.tracked;
     let mut tables: Vec<TimeTable> = Vec::new();
@@ -82,7 +76,7 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
         ("action_scale".into(), list(robot.joints().iter().map(|j| j.action_scale))),
         ("anchor_body_name".into(), names[spec.anchor].clone()),
         ("body_names".into(), list(tracked.iter().map(|&i| names[i].clone()))),
-        ("observation_names".into(), list(probe.env.actor_layout().names(spec))),
+        ("observation_names".into(), list(env.env.actor_layout().names(spec))),
         (
             "observation_set".into(),
             match run.env_config.observations {
@@ -99,8 +93,8 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
         "wrote {}: policy of iteration {iteration}, obs {} → actions {}, reference of {frames} steps at {} fps \
          ({} tracked bodies), normalizer inside",
         output.display(),
-        probe.actor_dim(),
-        probe.action_dim(),
+        env.actor_dim(),
+        env.action_dim(),
         reference.fps(),
         bodies
     );

@@ -92,21 +92,16 @@ impl Run {
         latest_checkpoint(&self.dir)
     }
 
-    /// The trained policy of the newest checkpoint.
-    pub fn load_policy(&self, robot: &Robot) -> Result<(Trainer<TchActorCritic>, u64), Failure> {
+    /// The trained policy of the newest checkpoint, for `env`'s task (a checkpoint of another
+    /// observation set or network size is refused by [`Trainer::resume`]).
+    pub fn load_policy(&self, env: &TrackingTask) -> Result<(Trainer<TchActorCritic>, u64), Failure> {
         let (iteration, checkpoint) = self.latest_checkpoint().ok_or_else(|| {
             Failure::new(
                 format!("{} holds no checkpoint yet", self.dir.display()),
                 "train first (`understudy train MOTION -o RUN_DIR`); one is written every --checkpoint-every iterations",
             )
         })?;
-        let probe = tracking_env(
-            robot,
-            Arc::new(TrackingReference::standing(robot, 1.0, control_fps(robot, &self.env_config)?)?),
-            self.env_config.clone(),
-            1,
-        )?;
-        let mut trainer = new_trainer(&probe, self.ppo.clone());
+        let mut trainer = new_trainer(env, self.ppo.clone());
         trainer.resume(&checkpoint)?;
         Ok((trainer, iteration))
     }

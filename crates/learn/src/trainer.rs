@@ -111,11 +111,6 @@ impl<B: ActorCritic> Trainer<B> {
         Self { backend, state }
     }
 
-    /// The networks' (actor observation, critic observation, action) sizes.
-    pub fn backend_dims(&self) -> (usize, usize, usize) {
-        (self.backend.actor_dim(), self.backend.critic_dim(), self.backend.action_dim())
-    }
-
     pub fn config(&self) -> &PpoConfig {
         &self.state.config
     }
