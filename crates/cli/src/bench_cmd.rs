@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use understudy_learn::VecEnv;
 use understudy_motion::Fps;
 use understudy_robot::Robot;
-use understudy_track::{EnvConfig, TrackingReference, bench};
+use understudy_track::{TrackingReference, bench};
 
 use crate::failure::{Failure, Outcome};
 
@@ -25,7 +25,7 @@ pub fn env(args: &EnvArgs) -> Outcome {
     if args.envs == 0 || args.steps == 0 {
         return Err(Failure::new("--envs and --steps must be at least 1", "e.g. `understudy bench env --envs 64`"));
     }
-    let config = env_config(args.config.as_deref())?;
+    let config = crate::policy_run::env_config_file(args.config.as_deref())?;
     let pool = thread_pool(args.threads)?;
     let robot = Robot::from_name(&args.robot)?;
     let control_fps = Fps::new(1.0 / (robot.config().sim.timestep_secs * config.decimation as f64))
@@ -88,15 +88,6 @@ pub struct LearnReport {
     pub update_secs_per_iteration: f64,
 }
 
-/// The environment config file, or the default.
-fn env_config(path: Option<&std::path::Path>) -> Result<EnvConfig, Failure> {
-    let Some(path) = path else { return Ok(EnvConfig::default()) };
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        Failure::new(format!("cannot read {}: {e}", path.display()), "pass an environment config TOML file")
-    })?;
-    Ok(EnvConfig::from_toml(&text, &path.display().to_string())?)
-}
-
 fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(threads) = threads {
@@ -112,7 +103,7 @@ pub fn learn(args: &LearnArgs) -> Outcome {
             "e.g. `understudy bench learn --envs 64`",
         ));
     }
-    let config = env_config(args.config.as_deref())?;
+    let config = crate::policy_run::env_config_file(args.config.as_deref())?;
     let pool = thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
     understudy_learn::set_backend_threads(threads);

@@ -107,6 +107,27 @@ impl Run {
     }
 }
 
+/// A TOML config file parsed by `parse`, or `T`'s default when no file is given.
+fn config_file<T: Default>(
+    path: Option<&Path>,
+    parse: impl Fn(&str, &str) -> Result<T, Failure>,
+) -> Result<T, Failure> {
+    let Some(path) = path else { return Ok(T::default()) };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::new(format!("cannot read {}: {e}", path.display()), "pass a TOML config file"))?;
+    parse(&text, &path.display().to_string())
+}
+
+/// `--env-config` / `--config`: the environment config, or the default task.
+pub fn env_config_file(path: Option<&Path>) -> Result<EnvConfig, Failure> {
+    config_file(path, |text, origin| Ok(EnvConfig::from_toml(text, origin)?))
+}
+
+/// `--ppo-config`: the PPO config, or BeyondMimic's defaults.
+pub fn ppo_config_file(path: Option<&Path>) -> Result<PpoConfig, Failure> {
+    config_file(path, |text, origin| Ok(PpoConfig::from_toml(text, origin)?))
+}
+
 pub fn checkpoint_dir(run: &Path, iteration: u64) -> PathBuf {
     run.join(CHECKPOINTS).join(format!("iter_{iteration:06}"))
 }

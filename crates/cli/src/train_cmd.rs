@@ -8,14 +8,14 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use understudy_learn::{IterationStats, PpoConfig, TchActorCritic, Trainer, VecEnv};
-use understudy_track::{EnvConfig, TrackingReference};
+use understudy_learn::{IterationStats, TchActorCritic, Trainer, VecEnv};
+use understudy_track::TrackingReference;
 
 use crate::ReadArgs;
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{
-    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, checkpoint_dir, checkpoints, control_fps,
-    latest_checkpoint, load_motion, new_trainer, sha256_file, tracking_env, write_text,
+    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, checkpoint_dir, checkpoints, control_fps, env_config_file,
+    latest_checkpoint, load_motion, new_trainer, ppo_config_file, sha256_file, tracking_env, write_text,
 };
 
 /// Checkpoints kept besides the newest.
@@ -41,13 +41,6 @@ extern "C" fn on_interrupt(_: libc::c_int) {
         // A second Ctrl-C: stop now.
         unsafe { libc::_exit(130) };
     }
-}
-
-fn read_config<T>(path: Option<&Path>, parse: impl Fn(&str, &str) -> Result<T, Failure>) -> Result<Option<T>, Failure> {
-    let Some(path) = path else { return Ok(None) };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Failure::new(format!("cannot read {}: {e}", path.display()), "pass a TOML config file"))?;
-    parse(&text, &path.display().to_string()).map(Some)
 }
 
 const CURVE_COLUMNS: &[&str] = &[
@@ -154,8 +147,8 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         }
         run
     } else {
-        let env_config = read_config(args.env_config, |t, o| Ok(EnvConfig::from_toml(t, o)?))?.unwrap_or_default();
-        let ppo = read_config(args.ppo_config, |t, o| Ok(PpoConfig::from_toml(t, o)?))?.unwrap_or_default();
+        let env_config = env_config_file(args.env_config)?;
+        let ppo = ppo_config_file(args.ppo_config)?;
         let spec = RunSpec {
             motion: motion_path.clone(),
             motion_sha256,
