@@ -1,7 +1,6 @@
 //! `understudy bench env|learn|update`: the tracking environment against raw MuJoCo stepping, the
 //! whole learning loop against the environment alone, and the networks' update on nn.md's workload.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -10,29 +9,21 @@ use understudy_motion::Fps;
 use understudy_robot::Robot;
 use understudy_track::{TrackingReference, bench};
 
+use crate::BenchScene;
 use crate::failure::{Failure, Outcome};
 
-pub struct EnvArgs {
-    pub robot: String,
-    pub envs: usize,
-    pub steps: usize,
-    pub threads: Option<usize>,
-    pub config: Option<PathBuf>,
-    pub json: bool,
-}
-
-pub fn env(args: &EnvArgs) -> Outcome {
-    if args.envs == 0 || args.steps == 0 {
+pub fn env(scene: &BenchScene, steps: usize) -> Outcome {
+    if scene.envs == 0 || steps == 0 {
         return Err(Failure::new("--envs and --steps must be at least 1", "e.g. `understudy bench env --envs 64`"));
     }
-    let config = crate::policy_run::env_config_file(args.config.as_deref())?;
-    let pool = thread_pool(args.threads)?;
-    let robot = Robot::from_name(&args.robot)?;
+    let config = crate::policy_run::env_config_file(scene.config.as_deref())?;
+    let pool = thread_pool(scene.threads)?;
+    let robot = Robot::from_name(&scene.robot)?;
     let control_fps = Fps::new(1.0 / (robot.config().sim.timestep_secs * config.decimation as f64))
         .map_err(|e| Failure::new(e.to_string(), "check timestep and decimation"))?;
     let reference = Arc::new(TrackingReference::standing(&robot, 10.0, control_fps)?);
-    let report = pool.install(|| bench::run(&robot, reference, config, args.envs, args.steps))?;
-    if args.json {
+    let report = pool.install(|| bench::run(&robot, reference, config, scene.envs, steps))?;
+    if scene.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
         return Ok(());
     }
@@ -53,15 +44,6 @@ pub fn env(args: &EnvArgs) -> Outcome {
     );
     println!("  mean episode {:.0} steps, {} diverged", report.mean_episode_steps, report.divergences);
     Ok(())
-}
-
-pub struct LearnArgs {
-    pub robot: String,
-    pub envs: usize,
-    pub iterations: usize,
-    pub threads: Option<usize>,
-    pub config: Option<PathBuf>,
-    pub json: bool,
 }
 
 /// What `understudy bench learn` measured.
@@ -96,39 +78,39 @@ fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
     pool.build().map_err(|e| Failure::new(format!("cannot start worker threads: {e}"), "try fewer --threads"))
 }
 
-pub fn learn(args: &LearnArgs) -> Outcome {
-    if args.envs == 0 || args.iterations == 0 {
+pub fn learn(scene: &BenchScene, iterations: usize) -> Outcome {
+    if scene.envs == 0 || iterations == 0 {
         return Err(Failure::new(
             "--envs and --iterations must be at least 1",
             "e.g. `understudy bench learn --envs 64`",
         ));
     }
-    let config = crate::policy_run::env_config_file(args.config.as_deref())?;
-    let pool = thread_pool(args.threads)?;
+    let config = crate::policy_run::env_config_file(scene.config.as_deref())?;
+    let pool = thread_pool(scene.threads)?;
     let threads = pool.current_num_threads();
     understudy_learn::set_backend_threads(threads);
-    let robot = Robot::from_name(&args.robot)?;
+    let robot = Robot::from_name(&scene.robot)?;
     let reference =
         Arc::new(TrackingReference::standing(&robot, 10.0, crate::policy_run::control_fps(&robot, &config)?)?);
     let report = pool.install(|| -> Result<LearnReport, Failure> {
-        let mut env = crate::policy_run::tracking_env(&robot, reference.clone(), config.clone(), args.envs)?;
+        let mut env = crate::policy_run::tracking_env(&robot, reference.clone(), config.clone(), scene.envs)?;
         let mut trainer = crate::policy_run::new_trainer(&env, understudy_learn::PpoConfig::default());
         trainer.iterate(&mut env);
         let (mut env_time, mut policy_time, mut update_time) = (Duration::ZERO, Duration::ZERO, Duration::ZERO);
         let mut split = understudy_learn::UpdateTimes::default();
-        for _ in 0..args.iterations {
+        for _ in 0..iterations {
             let stats = trainer.iterate(&mut env);
             env_time += stats.env_time;
             policy_time += stats.policy_time;
             update_time += stats.update_time;
             split += stats.update_split;
         }
-        let steps_per_iteration = args.envs * trainer.config().steps_per_env;
-        let total_steps = steps_per_iteration * args.iterations;
-        let mut bare = crate::policy_run::tracking_env(&robot, reference.clone(), config.clone(), args.envs)?;
-        let zeros = vec![0.0f32; args.envs * bare.action_dim()];
+        let steps_per_iteration = scene.envs * trainer.config().steps_per_env;
+        let total_steps = steps_per_iteration * iterations;
+        let mut bare = crate::policy_run::tracking_env(&robot, reference.clone(), config.clone(), scene.envs)?;
+        let zeros = vec![0.0f32; scene.envs * bare.action_dim()];
         let tick = Instant::now();
-        for _ in 0..total_steps / args.envs {
+        for _ in 0..total_steps / scene.envs {
             bare.step(&zeros);
         }
         let env_only = tick.elapsed().as_secs_f64();
@@ -137,9 +119,9 @@ pub fn learn(args: &LearnArgs) -> Outcome {
         let learning = total_steps as f64 / loop_secs;
         let env_rate = total_steps as f64 / env_only;
         Ok(LearnReport {
-            envs: args.envs,
+            envs: scene.envs,
             threads,
-            iterations: args.iterations,
+            iterations,
             steps_per_iteration,
             learning_steps_per_sec: learning,
             env_steps_per_sec: env_rate,
@@ -150,10 +132,10 @@ pub fn learn(args: &LearnArgs) -> Outcome {
             update_forward_share: split.forward.as_secs_f64() / network,
             update_backward_share: split.backward.as_secs_f64() / network,
             update_optimizer_share: split.optimizer.as_secs_f64() / network,
-            update_secs_per_iteration: update_time.as_secs_f64() / args.iterations as f64,
+            update_secs_per_iteration: update_time.as_secs_f64() / iterations as f64,
         })
     })?;
-    if args.json {
+    if scene.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
         return Ok(());
     }

@@ -207,20 +207,11 @@ enum BenchCommand {
     /// The learning loop's env steps/s (rollouts and PPO updates) vs the env alone, with the
     /// loop's and the update's time split.
     Learn {
-        #[arg(long, default_value = "g1")]
-        robot: String,
-        #[arg(long, default_value_t = 64)]
-        envs: usize,
+        #[command(flatten)]
+        scene: BenchScene,
         /// Timed iterations (after one to warm up).
         #[arg(long, default_value_t = 5)]
         iterations: usize,
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Environment config (TOML).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        #[arg(long)]
-        json: bool,
     },
     /// One PPO minibatch step and one batched actor inference on synthetic data, at the sizes
     /// PyTorch was measured on (`../shared/reference/nn.md`).
@@ -247,24 +238,31 @@ enum BenchCommand {
     },
     /// Tracking-environment steps/s vs raw `mj_step` on the same scene and threads.
     Env {
-        #[arg(long, default_value = "g1")]
-        robot: String,
-        /// Parallel instances.
-        #[arg(long, default_value_t = 64)]
-        envs: usize,
+        #[command(flatten)]
+        scene: BenchScene,
         /// Control steps to time (after a tenth as many to warm up).
         #[arg(long, default_value_t = 500)]
         steps: usize,
-        /// Worker threads (default: one per core).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Environment config (TOML; default: the seed's task with BeyondMimic's randomization).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// Print JSON instead of text.
-        #[arg(long)]
-        json: bool,
     },
+}
+
+/// The scene the environment benchmarks run.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchScene {
+    #[arg(long, default_value = "g1")]
+    pub robot: String,
+    /// Parallel instances.
+    #[arg(long, default_value_t = 64)]
+    pub envs: usize,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Environment config (TOML; default: the seed's task with BeyondMimic's randomization).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -364,9 +362,7 @@ fn main() -> ExitCode {
                 read: &read,
             })
         }
-        Command::Bench { command: BenchCommand::Env { robot, envs, steps, threads, config, json } } => {
-            bench_cmd::env(&bench_cmd::EnvArgs { robot, envs, steps, threads, config, json })
-        }
+        Command::Bench { command: BenchCommand::Env { scene, steps } } => bench_cmd::env(&scene, steps),
         Command::Train {
             motion,
             output,
@@ -402,9 +398,7 @@ fn main() -> ExitCode {
             })
         }
         Command::Export { run, output } => export_cmd::run(&run, &output),
-        Command::Bench { command: BenchCommand::Learn { robot, envs, iterations, threads, config, json } } => {
-            bench_cmd::learn(&bench_cmd::LearnArgs { robot, envs, iterations, threads, config, json })
-        }
+        Command::Bench { command: BenchCommand::Learn { scene, iterations } } => bench_cmd::learn(&scene, iterations),
         Command::Bench {
             command: BenchCommand::Update { actor_obs, critic_obs, actions, batch, infer_rows, reps, threads, json },
         } => bench_cmd::update(&bench_cmd::UpdateArgs {
