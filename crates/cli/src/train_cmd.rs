@@ -68,8 +68,7 @@ const CURVE_COLUMNS: &[&str] = &[
 
 fn curve_row(s: &IterationStats, wall_secs: f64, steps: usize) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
-    let metric =
-        |name: &str| s.metrics.iter().find(|(n, _)| n == name).map_or(String::new(), |(_, v)| format!("{v:.6}"));
+    let metric = |name: &str| opt(s.metric(name));
     [
         s.iteration.to_string(),
         s.samples.to_string(),
@@ -225,7 +224,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
             Some(b) => (b - elapsed).max(0.0),
             None => secs * (target - stats.iteration) as f64,
         };
-        let metric = |name: &str| stats.metrics.iter().find(|(n, _)| n == name).map_or(f64::NAN, |(_, v)| *v);
+        let metric = |name: &str| stats.metric(name).unwrap_or(f64::NAN);
         eprintln!(
             "iter {:>5}{}  reward/step {:.4}  episode {:>4.0} steps, {:>3.0} % failed  body err {:.3} m  joint err {:.3} rad  \
              lr {:.1e}  std {:.2}  {:>6.0} steps/s  eta {}",

@@ -59,6 +59,11 @@ pub struct IterationStats {
 }
 
 impl IterationStats {
+    /// The environment diagnostic `name`, averaged over the rollout.
+    pub fn metric(&self, name: &str) -> Option<f64> {
+        self.metrics.iter().find(|(n, _)| n == name).map(|(_, v)| *v)
+    }
+
     /// Environment steps per second of wall time, updates included.
     pub fn steps_per_sec(&self, steps: usize) -> f64 {
         steps as f64 / (self.env_time + self.policy_time + self.update_time).as_secs_f64().max(1e-9)
@@ -69,6 +74,8 @@ impl IterationStats {
 pub struct Trainer<B> {
     pub backend: B,
     pub state: TrainerState,
+    /// The rollout buffers, kept between iterations so their capacity is allocated once.
+    rollout: Rollout,
 }
 
 /// One rollout, `T × n` rows.
@@ -84,6 +91,25 @@ struct Rollout {
     rewards: Vec<f32>,
     ends: Vec<StepEnd>,
     terminal_values: Vec<f32>,
+}
+
+impl Rollout {
+    fn clear(&mut self) {
+        for buffer in [
+            &mut self.actor_obs,
+            &mut self.critic_obs,
+            &mut self.actions,
+            &mut self.log_prob,
+            &mut self.mean,
+            &mut self.std,
+            &mut self.values,
+            &mut self.rewards,
+            &mut self.terminal_values,
+        ] {
+            buffer.clear();
+        }
+        self.ends.clear();
+    }
 }
 
 fn gather(source: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
@@ -108,7 +134,7 @@ impl<B: ActorCritic> Trainer<B> {
             critic_normalizer: Normalizer::new(backend.critic_dim()),
             config,
         };
-        Self { backend, state }
+        Self { backend, state, rollout: Rollout::default() }
     }
 
     pub fn config(&self) -> &PpoConfig {
@@ -176,7 +202,8 @@ impl<B: ActorCritic> Trainer<B> {
         let mut metric_sums = vec![0.0f64; metric_names.len()];
         // Noise and shuffling derive from (seed, iteration): a resumed run draws what it would have.
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ self.state.iteration.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut rollout = Rollout::default();
+        let mut rollout = std::mem::take(&mut self.rollout);
+        rollout.clear();
         let (mut env_time, mut policy_time) = (Duration::ZERO, Duration::ZERO);
         let normalize = config.normalize_observations;
 
@@ -296,10 +323,12 @@ impl<B: ActorCritic> Trainer<B> {
         };
         let std = self.backend.action_std();
         let k = count.max(1) as f64;
+        let mean_step_reward = rollout.rewards.iter().map(|&r| f64::from(r)).sum::<f64>() / total.max(1) as f64;
+        self.rollout = rollout;
         IterationStats {
             iteration: self.state.iteration,
             samples: self.state.samples,
-            mean_step_reward: rollout.rewards.iter().map(|&r| f64::from(r)).sum::<f64>() / total.max(1) as f64,
+            mean_step_reward,
             episodes: episodes.len(),
             mean_episode_return: mean_of(&|e| e.total_reward),
             mean_episode_length: mean_of(&|e| e.length as f64),
