@@ -21,6 +21,7 @@ pub fn run(dir: &Path) -> Outcome {
     let started = Instant::now();
     std::fs::create_dir_all(dir)
         .map_err(|e| Failure::new(format!("cannot create {}: {e}", dir.display()), "choose another -o folder"))?;
+    write_prompts(dir)?;
     let clip = KeyframeClip::from_toml(WAVE, "examples/g1_wave.toml")?;
     let robot = Robot::from_name(&clip.robot)?;
     println!(
@@ -91,6 +92,23 @@ pub fn run(dir: &Path) -> Outcome {
 
 /// A few PPO iterations on the wave, exported and evaluated: the learning chain end to end, not a
 /// trained policy (that takes hours here: `understudy train wave.npz -o run --budget-mins 120`).
+/// The generation stage without a generator: the prompts `understudy generate` would send for the
+/// demo's task, written out (sending them needs a key or a ComfyUI server).
+fn write_prompts(dir: &Path) -> Outcome {
+    const TASK: &str = "a person waves with the right hand";
+    const VARIATIONS: u32 = 3;
+    let prompts = understudy_generate::Prompts::built_in();
+    let text: String =
+        (1..=VARIATIONS).map(|i| format!("variation {i}:\n{}\n\n", prompts.job_prompts(TASK, i, 0).prompt)).collect();
+    let path = dir.join("prompts.txt");
+    std::fs::write(&path, text)
+        .map_err(|e| Failure::new(format!("cannot write {}: {e}", path.display()), "choose another -o folder"))?;
+    println!(
+        "prompts  {VARIATIONS} variations of \"{TASK}\" → prompts.txt (`understudy generate` sends them to Veo, Vertex AI or ComfyUI)"
+    );
+    Ok(())
+}
+
 fn learn_example(dir: &Path, read: &ReadArgs) -> Outcome {
     println!();
     println!("learning (a smoke run of the chain; see docs/RESULTS.md for real training):");

@@ -11,6 +11,7 @@ mod demo;
 mod eval_cmd;
 mod export_cmd;
 mod failure;
+mod generate_cmd;
 mod human_example;
 mod input;
 mod inspect;
@@ -188,6 +189,20 @@ enum Command {
         run: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+    },
+    /// Generate videos of a task from a prompt (the seed's instruction + user prompt, many
+    /// variations) through Veo, Vertex AI, ComfyUI or a folder. Re-run the same command to resume:
+    /// submitted jobs are polled, never paid for twice.
+    Generate(generate_cmd::GenerateArgs),
+    /// Show a job folder: each job's state and video or reason, and the cost so far and to go.
+    Jobs {
+        /// Folder given to `understudy generate -o`.
+        dir: PathBuf,
+        /// Config TOML with the backends' prices (as for `generate`).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
     },
     /// Measure throughput against its floor.
     Bench {
@@ -414,6 +429,8 @@ fn main() -> ExitCode {
             json,
         }),
         Command::Demo { output } => demo::run(&output),
+        Command::Generate(args) => generate_cmd::generate(&args),
+        Command::Jobs { dir, config, json } => generate_cmd::jobs(&dir, config.as_deref(), json),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -208,6 +208,11 @@ fn the_demo_writes_every_format() {
     for file in ["wave.csv", "wave.npz", "wave.pkl", "wave.umotion", "g1_scene.xml", "policy.onnx"] {
         assert!(dir.join(file).is_file(), "{file} missing\n{text}");
     }
+    let prompts = std::fs::read_to_string(dir.join("prompts.txt")).unwrap();
+    let variations: Vec<&str> = prompts.lines().filter(|l| l.starts_with("A single continuous shot")).collect();
+    assert_eq!(variations.len(), 3, "{prompts}");
+    assert!(variations.iter().all(|v| v.contains("A person waves with the right hand.")));
+    assert!(variations[0] != variations[1] && variations[1] != variations[2]);
     let curves = std::fs::read_to_string(dir.join("policy_run/training.csv")).unwrap();
     assert_eq!(curves.lines().count(), 1 + 3, "a header and three iterations:\n{curves}");
     assert!(text.contains("success rate") && text.contains("body position MAE"), "{text}");

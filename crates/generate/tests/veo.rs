@@ -153,3 +153,24 @@ fn a_failed_operation_is_submitted_again_and_a_bad_key_fails_at_once_and_no_key_
     assert_secret_in_no_file(&dir, TEST_KEY);
     assert_secret_in_no_file(&dir_wrong, "wrong-key-SECRET-0001");
 }
+
+#[test]
+fn concurrency_and_rate_limits_hold() {
+    let api = VideoApi::start(Faults::default());
+    let mut config = common::config(api.url());
+    config.veo.max_concurrent = 2;
+    config.veo.requests_per_minute = 240.0;
+    let backend = common::backend_from(&config, BackendKind::Veo, api.url(), TEST_KEY);
+    let dir = scratch_dir("veo-limits");
+    let jobs = plan(backend.as_ref(), "a person claps", 5, 0);
+    // Each operation takes one 400 ms poll interval, longer than the submission spacing, so a third
+    // worker would have had work.
+    let mut options = options();
+    options.poll_interval = Duration::from_millis(400);
+    let started = std::time::Instant::now();
+    let (summary, _, _) = run_jobs(&dir, backend.as_ref(), jobs, &options);
+    assert_eq!(summary.done, 5);
+    assert_eq!(api.max_in_flight(), 2);
+    // Five submissions 60/240 s apart: at least four gaps.
+    assert!(started.elapsed() >= Duration::from_millis(4 * 250), "{:?}", started.elapsed());
+}

@@ -61,6 +61,9 @@ struct State {
     leaked_credentials: usize,
     gate_open: bool,
     held: usize,
+    /// Operations accepted whose video has not yet been served whole, now and at most.
+    in_flight: usize,
+    max_in_flight: usize,
     video_base64: String,
     requests: Vec<String>,
 }
@@ -118,6 +121,11 @@ impl VideoApi {
 
     pub fn downloads(&self) -> usize {
         self.state().downloads
+    }
+
+    /// The most operations that were ever accepted and not yet downloaded whole at one time.
+    pub fn max_in_flight(&self) -> usize {
+        self.state().max_in_flight
     }
 
     pub fn held(&self) -> usize {
@@ -318,6 +326,8 @@ fn submit(
     let id = format!("op{:04}", s.submissions.len() + 1);
     s.operations.insert(id.clone(), Operation { prompt: prompt.clone(), polls_until_done: POLLS_UNTIL_DONE });
     s.submissions.push(Submission { path: path.to_string(), body: body.clone(), prompt });
+    s.in_flight += 1;
+    s.max_in_flight = s.max_in_flight.max(s.in_flight);
     json_answer(200, &answer(&id))
 }
 
@@ -440,6 +450,7 @@ fn serve_video(s: &mut State, video: &[u8]) -> Answer {
         s.faults.truncated_downloads -= 1;
         video[..video.len() / 2].to_vec()
     } else {
+        s.in_flight = s.in_flight.saturating_sub(1);
         video.to_vec()
     };
     Response::from_data(bytes).with_header(header("Content-Type", "video/mp4"))

@@ -25,19 +25,21 @@ pub fn options() -> RunOptions {
     }
 }
 
-pub fn config() -> GenerateConfig {
+pub fn config(url: &str) -> GenerateConfig {
     let text = r#"
         [run]
         request_timeout_secs = 1.0
         download_timeout_secs = 5.0
-        [vertex]
-        project = "test-project"
-        location = "us-central1"
         [veo]
         requests_per_minute = 6000
         max_concurrent = 3
+        [vertex]
+        requests_per_minute = 6000
     "#;
-    toml::from_str(text).unwrap()
+    let mut config: GenerateConfig = toml::from_str(text).unwrap();
+    config.vertex.storage_endpoint = url.to_string();
+    config.vertex.project = Some("test-project".into());
+    config
 }
 
 pub fn backend(kind: BackendKind, url: &str) -> Box<dyn Backend> {
@@ -45,8 +47,12 @@ pub fn backend(kind: BackendKind, url: &str) -> Box<dyn Backend> {
 }
 
 pub fn backend_with_key(kind: BackendKind, url: &str, key: &str) -> Box<dyn Backend> {
+    backend_from(&config(url), kind, url, key)
+}
+
+pub fn backend_from(config: &GenerateConfig, kind: BackendKind, url: &str, key: &str) -> Box<dyn Backend> {
     let env = |name: &str| matches!(name, "GEMINI_API_KEY" | "VERTEX_ACCESS_TOKEN").then(|| key.to_string());
-    match config().backend(kind, Some(url), &env) {
+    match config.backend(kind, Some(url), &env) {
         Ok(backend) => backend,
         Err(e) => panic!("{e}"),
     }
@@ -82,7 +88,7 @@ pub fn run_jobs(
     let store = JobStore::open(dir).unwrap();
     let jobs = store.adopt(jobs).unwrap();
     let log = Mutex::new(Vec::new());
-    let on_event = |event: &Event| log.lock().unwrap().push(format!("{event:?}"));
+    let on_event = |event: &Event| log.lock().unwrap().push(describe(event));
     let summary = run(&store, backend, jobs, options, &on_event).unwrap();
     drop(store);
     (summary, understudy_generate::read_jobs(dir).unwrap(), log.into_inner().unwrap())
@@ -106,5 +112,19 @@ pub fn assert_secret_in_no_file(dir: &Path, secret: &str) {
         let bytes = std::fs::read(&file).unwrap();
         let found = bytes.windows(secret.len()).any(|w| w == secret.as_bytes());
         assert!(!found, "{} holds the key", file.display());
+    }
+}
+
+/// `Kind vNN: message`: the event without the whole job.
+fn describe(event: &Event) -> String {
+    match event {
+        Event::Submitted { job } => format!("Submitted v{:02}", job.variation),
+        Event::Retrying { job, wait, message } => format!("Retrying v{:02} after {wait:?}: {message}", job.variation),
+        Event::Reworded { job, reasons } => format!("Reworded v{:02}: {reasons:?}", job.variation),
+        Event::Resubmitting { job, message } => format!("Resubmitting v{:02}: {message}", job.variation),
+        Event::Done { job } => format!("Done v{:02}", job.variation),
+        Event::Blocked { job } => format!("Blocked v{:02}", job.variation),
+        Event::Failed { job } => format!("Failed v{:02}: {:?}", job.variation, job.error),
+        Event::Unfinished { job } => format!("Unfinished v{:02}", job.variation),
     }
 }
