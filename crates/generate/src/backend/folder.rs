@@ -71,7 +71,7 @@ impl Backend for Folder {
         let task_dir = self.root.join(&job.task);
         let dir = if task_dir.is_dir() { task_dir } else { self.root.clone() };
         let videos = Self::videos_in(&dir);
-        match videos.get(job.variation as usize - 1) {
+        match videos.get((job.variation as usize).saturating_sub(1)) {
             Some(video) => Ok(video.to_string_lossy().into_owned()),
             None => Err(BackendError::fatal(format!(
                 "{} holds {} videos ({}), not the {} this task asks for",
