@@ -244,16 +244,6 @@ fn describe(event: &Event) -> String {
     }
 }
 
-/// Price per generated second the job folder's backend charges, from the config.
-fn price(backend: &str, config: &GenerateConfig) -> f64 {
-    match backend {
-        "veo" => config.veo.price_per_second_usd,
-        "vertex" => config.vertex.price_per_second_usd,
-        "comfyui" => config.comfyui.price_per_second_usd,
-        _ => 0.0,
-    }
-}
-
 pub fn jobs(dir: &Path, config: Option<&Path>, json: bool) -> Outcome {
     let config = match config_path(config) {
         Some(path) => GenerateConfig::load(&path)?,
@@ -261,11 +251,11 @@ pub fn jobs(dir: &Path, config: Option<&Path>, json: bool) -> Outcome {
     };
     let jobs = read_jobs(dir)?;
     let count = |state: JobState| jobs.iter().filter(|j| j.state == state).count();
-    let spent: f64 = jobs.iter().map(|j| j.charged_secs * price(&j.backend, &config)).sum();
+    let spent: f64 = jobs.iter().map(|j| j.charged_secs * config.price_per_second_usd(&j.backend)).sum();
     let to_go: f64 = jobs
         .iter()
         .filter(|j| matches!(j.state, JobState::Pending))
-        .map(|j| f64::from(j.params.duration_secs) * price(&j.backend, &config))
+        .map(|j| f64::from(j.params.duration_secs) * config.price_per_second_usd(&j.backend))
         .sum();
     if json {
         let report = serde_json::json!({

@@ -135,6 +135,16 @@ impl GenerateConfig {
         Ok(())
     }
 
+    /// The configured price per generated second of the backend a job names (0 for local ones).
+    pub fn price_per_second_usd(&self, backend: &str) -> f64 {
+        match backend {
+            "veo" => self.veo.price_per_second_usd,
+            "vertex" => self.vertex.price_per_second_usd,
+            "comfyui" => self.comfyui.price_per_second_usd,
+            _ => 0.0,
+        }
+    }
+
     /// The backend, with its endpoint replaced by `endpoint` when given; `env` reads environment
     /// variables (a parameter so tests need not touch the process environment).
     pub fn backend(

@@ -113,11 +113,8 @@ impl Backend for GeminiVeo {
     fn poll(&self, operation: &str) -> Result<Poll, BackendError> {
         let request = self.http.client().get(format!("{}/v1beta/{operation}", self.base())).headers(self.auth()?);
         let answer = self.http.json(request, "poll")?;
-        if !answer["done"].as_bool().unwrap_or(false) {
-            return Ok(Poll::Running);
-        }
-        if let Some(error) = answer.get("error") {
-            return Ok(Poll::Failed { message: self.http.scrub(&operation_error(error)) });
+        if let Some(unfinished_or_failed) = unfinished_or_failed(&answer) {
+            return Ok(unfinished_or_failed.map_message(|m| self.http.scrub(&m)));
         }
         let response = &answer["response"]["generateVideoResponse"];
         let videos: Vec<VideoSource> = response["generatedSamples"]
@@ -167,9 +164,16 @@ pub(super) fn operation_name(answer: &Value, field: &str) -> Result<String, Stri
     }
 }
 
-pub(super) fn operation_error(error: &Value) -> String {
+/// A Google long-running operation that is not done (`Running`) or ended in an `error`
+/// (`Failed`); `None` when it finished with a response to read.
+pub(super) fn unfinished_or_failed(answer: &Value) -> Option<Poll> {
+    if !answer["done"].as_bool().unwrap_or(false) {
+        return Some(Poll::Running);
+    }
+    let error = answer.get("error")?;
     let code = error["code"].as_i64().map(|c| format!(" {c}")).unwrap_or_default();
-    format!("the operation failed{code}: {}", error["message"].as_str().unwrap_or("no message"))
+    let message = format!("the operation failed{code}: {}", error["message"].as_str().unwrap_or("no message"));
+    Some(Poll::Failed { message })
 }
 
 /// A finished operation without videos: refused by the safety filter when it says so, otherwise

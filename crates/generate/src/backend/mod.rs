@@ -68,6 +68,16 @@ pub enum Poll {
     },
 }
 
+impl Poll {
+    /// The same outcome with its failure message rewritten (to scrub credentials from it).
+    pub(crate) fn map_message(self, rewrite: impl FnOnce(String) -> String) -> Self {
+        match self {
+            Self::Failed { message } => Self::Failed { message: rewrite(message) },
+            other => other,
+        }
+    }
+}
+
 pub trait Backend: Send + Sync {
     /// `veo`, `vertex`, `comfyui` or `folder`: the name jobs record.
     fn name(&self) -> &'static str;

@@ -10,7 +10,7 @@ use reqwest::header::HeaderMap;
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use super::gemini::{check_veo_params, operation_error, operation_name, safety_outcome};
+use super::gemini::{check_veo_params, operation_name, safety_outcome, unfinished_or_failed};
 use super::http::{Http, auth_header};
 use super::{Backend, BackendError, HttpTimeouts, Limits, Poll};
 use crate::job::{Job, VideoSource};
@@ -134,11 +134,8 @@ impl Backend for VertexVeo {
         let url = format!("{}:fetchPredictOperation", self.model_url());
         let body = json!({ "operationName": operation });
         let answer = self.http.json(self.http.client().post(url).headers(self.auth()?).json(&body), "poll")?;
-        if !answer["done"].as_bool().unwrap_or(false) {
-            return Ok(Poll::Running);
-        }
-        if let Some(error) = answer.get("error") {
-            return Ok(Poll::Failed { message: self.http.scrub(&operation_error(error)) });
+        if let Some(unfinished_or_failed) = unfinished_or_failed(&answer) {
+            return Ok(unfinished_or_failed.map_message(|m| self.http.scrub(&m)));
         }
         let response = &answer["response"];
         let mut videos = Vec::new();
