@@ -6,6 +6,8 @@
 //!   CPU libraries and headers (for `tch`), and ONNX Runtime (to check exported policies). Idempotent: a second run checks the
 //!   stamp and does nothing. `--dev` also makes `.deps/pyenv`, a Python venv with the `mujoco`
 //!   package, used only by tests that check our kinematics against an independent binding.
+//!   `--pose-models` also makes `.deps/models/pose_landmark_{lite,full,heavy}.onnx` from the npm
+//!   package `@mediapipe/pose` (converted by tf2onnx in a throwaway venv under the cache).
 //! * `test` — setup `--dev`, then the same checks CI runs, cheapest first: fmt, clippy, tests.
 //! * `demo [-- ARGS]` — setup, build the release CLI and run `understudy demo`.
 //!
@@ -108,11 +110,12 @@ type Result<T> = std::result::Result<T, String>;
 fn main() -> ExitCode {
     let args: Vec<String> = env::args().skip(1).collect();
     let outcome = match args.first().map(String::as_str) {
-        Some("setup") => setup(args.iter().any(|a| a == "--dev")).map(|_| ()),
+        Some("setup") => setup(args.iter().any(|a| a == "--dev"))
+            .and_then(|deps| if args.iter().any(|a| a == "--pose-models") { setup_pose_models(&deps) } else { Ok(()) }),
         Some("test") => test(),
         Some("demo") => demo(&args[1..]),
         _ => {
-            eprintln!("usage: cargo xtask <setup [--dev] | test | demo [ARGS]>");
+            eprintln!("usage: cargo xtask <setup [--dev] [--pose-models] | test | demo [ARGS]>");
             return ExitCode::from(2);
         }
     };
@@ -205,6 +208,73 @@ fn setup(dev: bool) -> Result<PathBuf> {
     fs::write(&stamp_path, stamp).map_err(|e| format!("cannot write {}: {e}", stamp_path.display()))?;
     eprintln!("setup: done ({})", deps.display());
     Ok(deps)
+}
+
+/// MediaPipe Pose 0.5 on npm carries BlazePose GHUM's landmark models as TFLite (Apache-2.0).
+const MEDIAPIPE_POSE_NPM: &str = "@mediapipe/pose@0.5.1675469404";
+const MEDIAPIPE_POSE_TGZ: &str = "mediapipe-pose-0.5.1675469404.tgz";
+const MEDIAPIPE_POSE_SHA256: &str = "8bb349a7b3a3ba699df23be804ddd3b3eab810b50b15406894be257859388a84";
+const POSE_TFLITE: &[(&str, &str)] = &[
+    ("lite", "f17bfbecadb61c3be1baa8b8d851cc6619c870a87167b32848ad20db306b9d61"),
+    ("full", "e9a5c5cb17f736fafd4c2ec1da3b3d331d6edbe8a0d32395855aeb2cdfd64b9f"),
+    ("heavy", "59e42d71bcd44cbdbabc419f0ff76686595fd265419566bd4009ef703ea8e1fe"),
+];
+/// The converter, in a throwaway venv under the cache (about 600 MB; never a runtime dependency).
+const CONVERTER_PACKAGES: &[&str] = &["tf2onnx==1.17.0", "tensorflow-cpu==2.22.0"];
+
+/// `.deps/models/pose_landmark_{lite,full,heavy}.onnx`: the npm package (hash-checked), its TFLite
+/// models (hash-checked), converted to ONNX by tf2onnx. `understudy extract` checks each model's
+/// inputs and outputs when it loads one.
+fn setup_pose_models(deps: &Path) -> Result<()> {
+    let models = deps.join("models");
+    let wanted = |size: &str| models.join(format!("pose_landmark_{size}.onnx"));
+    if POSE_TFLITE.iter().all(|(size, _)| wanted(size).is_file()) {
+        eprintln!("setup: pose models are in {}", models.display());
+        return Ok(());
+    }
+    let cache = cache_dir().join("mediapipe-pose");
+    fs::create_dir_all(&cache).map_err(|e| format!("cannot create {}: {e}", cache.display()))?;
+    let tgz = cache.join(MEDIAPIPE_POSE_TGZ);
+    if !tgz.is_file() || sha256_of(&tgz)? != MEDIAPIPE_POSE_SHA256 {
+        eprintln!("setup: downloading {MEDIAPIPE_POSE_NPM} from npm");
+        run(Command::new("npm").args(["pack", "--silent", MEDIAPIPE_POSE_NPM]).current_dir(&cache))
+            .map_err(|e| format!("{e}\nhint: install Node.js with npm; the npm registry must be reachable"))?;
+    }
+    let actual = sha256_of(&tgz)?;
+    if actual != MEDIAPIPE_POSE_SHA256 {
+        return Err(format!("{} has SHA-256 {actual}, expected {MEDIAPIPE_POSE_SHA256}", tgz.display()));
+    }
+    run(Command::new("tar").arg("xzf").arg(&tgz).current_dir(&cache))?;
+    let venv = cache.join("converter-venv");
+    let venv_python = venv.join("bin/python");
+    if !venv_python.is_file() {
+        eprintln!("setup: making the model converter's venv {} (tf2onnx, tensorflow-cpu)", venv.display());
+        run(Command::new(python()).args(["-m", "venv"]).arg(&venv))?;
+    }
+    run(Command::new(&venv_python)
+        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+        .args(CONVERTER_PACKAGES))?;
+    fs::create_dir_all(&models).map_err(|e| format!("cannot create {}: {e}", models.display()))?;
+    for (size, sha) in POSE_TFLITE {
+        let tflite = cache.join(format!("package/pose_landmark_{size}.tflite"));
+        let actual = sha256_of(&tflite)?;
+        if actual != *sha {
+            return Err(format!("{} has SHA-256 {actual}, expected {sha}", tflite.display()));
+        }
+        let out = wanted(size);
+        let partial = out.with_extension("partial.onnx");
+        eprintln!("setup: converting pose_landmark_{size} to ONNX");
+        run(Command::new(&venv_python)
+            .args(["-m", "tf2onnx.convert", "--tflite"])
+            .arg(&tflite)
+            .arg("--output")
+            .arg(&partial)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()))?;
+        fs::rename(&partial, &out).map_err(|e| format!("cannot rename to {}: {e}", out.display()))?;
+    }
+    eprintln!("setup: pose models are in {}", models.display());
+    Ok(())
 }
 
 /// `.deps/libtorch/{include,lib}`: the layout `torch-sys` expects under `LIBTORCH`, CPU libraries only.

@@ -10,6 +10,7 @@ mod convert;
 mod demo;
 mod eval_cmd;
 mod export_cmd;
+mod extract_cmd;
 mod failure;
 mod generate_cmd;
 mod human_example;
@@ -190,6 +191,9 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Extract the person's 3D motion from a video (BlazePose GHUM, a fitted skeleton with
+    /// constant bones on a flat floor) as .bvh or .umotion, with a plausibility report.
+    Extract(extract_cmd::ExtractArgs),
     /// Generate videos of a task from a prompt (the seed's instruction + user prompt, many
     /// variations) through Veo, Vertex AI, ComfyUI or a folder. Re-run the same command to resume:
     /// submitted jobs are polled, never paid for twice.
@@ -248,6 +252,20 @@ enum BenchCommand {
         reps: usize,
         #[arg(long)]
         threads: Option<usize>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Video → motion extraction frames/s vs the bare pose model's inference frames/s, same threads.
+    Extract {
+        video: PathBuf,
+        /// Pose model: lite, full, heavy or an .onnx path.
+        #[arg(long, default_value = "full")]
+        model: String,
+        /// ONNX Runtime threads (default: one per core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        #[arg(long, default_value_t = 30.0)]
+        fps: f64,
         #[arg(long)]
         json: bool,
     },
@@ -413,6 +431,9 @@ fn main() -> ExitCode {
             })
         }
         Command::Export { run, output } => export_cmd::run(&run, &output),
+        Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, json } } => {
+            extract_cmd::bench(&video, &model, threads, fps, json)
+        }
         Command::Bench { command: BenchCommand::Learn { scene, iterations } } => bench_cmd::learn(&scene, iterations),
         Command::Bench {
             command: BenchCommand::Update { actor_obs, critic_obs, actions, batch, infer_rows, reps, threads, json },
@@ -430,6 +451,7 @@ fn main() -> ExitCode {
         }),
         Command::Demo { output } => demo::run(&output),
         Command::Generate(args) => generate_cmd::generate(&args),
+        Command::Extract(args) => extract_cmd::run(&args),
         Command::Jobs { dir, config, json } => generate_cmd::jobs(&dir, config.as_deref(), json),
     };
     match outcome {

@@ -1,0 +1,68 @@
+//! Extraction speed against its floor: the bare landmark model run back to back on one crop, with
+//! the same ONNX Runtime threads. Everything else (decoding, cropping, tracking searches, the fit)
+//! is what the ratio charges to understudy.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::extract::{ExtractOptions, Timings, extract};
+use crate::model::{INPUT_SIDE, PoseModel};
+use crate::roi::{Roi, crop_into};
+use crate::video::{DecodePlan, FrameReader, probe};
+use crate::{Result, VisionError};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ExtractBench {
+    pub video: PathBuf,
+    pub model: PathBuf,
+    /// ONNX Runtime intra-op threads (0: its default, one per core).
+    pub threads: usize,
+    pub frames: usize,
+    pub inferences: usize,
+    pub extract_frames_per_sec: f64,
+    pub model_frames_per_sec: f64,
+    pub ratio: f64,
+    pub timings: Timings,
+}
+
+/// Times `extract` on `video` and the bare model on a crop of its first frame.
+pub fn run(video: &Path, model_path: &Path, threads: usize, options: &ExtractOptions) -> Result<ExtractBench> {
+    let mut model = PoseModel::load(model_path, threads)?;
+    let info = probe(video)?;
+    let plan = DecodePlan::new(&info, options.fps, options.max_side);
+    let first = FrameReader::open(video, &plan)?
+        .next_frame()?
+        .ok_or_else(|| VisionError::EmptyVideo { path: video.to_path_buf() })?;
+    let mut crop = vec![0.0; INPUT_SIDE * INPUT_SIDE * 3];
+    let roi = Roi::square(
+        [f64::from(first.width) / 2.0, f64::from(first.height) / 2.0],
+        f64::from(first.width.max(first.height)),
+    );
+    crop_into(&first, &roi, INPUT_SIDE, &mut crop);
+    for _ in 0..5 {
+        model.infer(&crop, 0)?;
+    }
+
+    let extraction = extract(video, &mut model, options, &mut |_, _| {})?;
+    let frames = extraction.report.decoded_frames;
+    let runs = frames.max(30);
+    let started = Instant::now();
+    for _ in 0..runs {
+        model.infer(&crop, 0)?;
+    }
+    let model_fps = runs as f64 / started.elapsed().as_secs_f64();
+    let extract_fps = frames as f64 / extraction.timings.total_secs;
+    Ok(ExtractBench {
+        video: video.to_path_buf(),
+        model: model_path.to_path_buf(),
+        threads,
+        frames,
+        inferences: extraction.inferences,
+        extract_frames_per_sec: extract_fps,
+        model_frames_per_sec: model_fps,
+        ratio: extract_fps / model_fps,
+        timings: extraction.timings,
+    })
+}

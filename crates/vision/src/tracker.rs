@@ -1,0 +1,236 @@
+//! Following one person through a video with the landmark model alone (MediaPipe's detector did not
+//! convert to ONNX). The prompts ask for one person, whole body, static camera, so:
+//!
+//! * **Acquisition**: square crops over the frame at three scales (the whole frame, the short side,
+//!   half the short side, half-overlapping); the crop with the highest pose presence wins, then is
+//!   refined twice from its own landmarks.
+//! * **Tracking**: each next crop comes from the previous landmarks (body centre, top point:
+//!   centre, scale, rotation), so a turning, bending or flipping person stays upright in the crop.
+//! * **Recovery**: when presence drops, crops around the last place the person was seen are tried
+//!   on every frame, and the whole-frame search every `search_every` frames.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::model::{BODY_LANDMARKS, INPUT_SIDE, LANDMARKS, PoseModel};
+use crate::roi::{Roi, crop_into};
+use crate::video::Frame;
+use crate::{Result, landmarks};
+
+/// The model's answer in the frame's terms.
+#[derive(Debug, Clone, Serialize)]
+pub struct Detection {
+    pub frame: usize,
+    pub roi: Roi,
+    pub presence: f32,
+    /// Per landmark: x, y (working-frame pixels), z (relative depth, pixels), visibility (0..1).
+    pub image: Vec<[f64; 4]>,
+    /// Per body landmark: metres, hip-centred, camera axes (x right, y down, z away).
+    #[serde(skip)]
+    pub world: Vec<Vector3<f64>>,
+}
+
+/// Adult limb lengths (m): thighs, shins, upper arms, forearms, with their landmark ends.
+const TYPICAL_LIMBS: [(usize, usize, f64); 8] = [
+    (landmarks::LEFT_HIP, landmarks::LEFT_KNEE, 0.42),
+    (landmarks::RIGHT_HIP, landmarks::RIGHT_KNEE, 0.42),
+    (landmarks::LEFT_KNEE, landmarks::LEFT_ANKLE, 0.40),
+    (landmarks::RIGHT_KNEE, landmarks::RIGHT_ANKLE, 0.40),
+    (landmarks::LEFT_SHOULDER, landmarks::LEFT_ELBOW, 0.28),
+    (landmarks::RIGHT_SHOULDER, landmarks::RIGHT_ELBOW, 0.28),
+    (landmarks::LEFT_ELBOW, landmarks::LEFT_WRIST, 0.25),
+    (landmarks::RIGHT_ELBOW, landmarks::RIGHT_WRIST, 0.25),
+];
+
+impl Detection {
+    /// Whether the world landmarks look like a body: at least seven of the eight limbs within
+    /// 0.6–1.6 × an adult's length. The model reports high presence on some textures (fractals,
+    /// foliage) without a person; their limbs come out stunted.
+    pub fn has_human_proportions(&self) -> bool {
+        let plausible = TYPICAL_LIMBS
+            .iter()
+            .filter(|&&(a, b, typical)| {
+                let length = (self.world[a] - self.world[b]).norm();
+                (0.6 * typical..=1.6 * typical).contains(&length)
+            })
+            .count();
+        plausible >= 7
+    }
+
+    /// The crop for the next frame (MediaPipe's rule on the two auxiliary points).
+    pub fn next_roi(&self) -> Roi {
+        let point = |i: usize| [self.image[i][0], self.image[i][1]];
+        Roi::from_alignment_points(point(landmarks::BODY_CENTER), point(landmarks::BODY_TOP))
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct TrackerOptions {
+    /// Pose presence above which a tracked crop still holds the person.
+    pub presence_threshold: f32,
+    /// Presence a searched crop needs to (re)acquire the person: higher, since the search has no
+    /// person detector and scans many crops.
+    pub acquire_threshold: f32,
+    /// While lost, the whole-frame search runs on every this many frames.
+    pub search_every: usize,
+}
+
+impl Default for TrackerOptions {
+    fn default() -> Self {
+        Self { presence_threshold: 0.5, acquire_threshold: 0.9, search_every: 5 }
+    }
+}
+
+pub struct Tracker<'m> {
+    model: &'m mut PoseModel,
+    options: TrackerOptions,
+    /// The crop for the next frame while tracking.
+    next: Option<Roi>,
+    /// Where the person was last seen.
+    last_seen: Option<Roi>,
+    lost_for: usize,
+    crop: Vec<f32>,
+    inferences: usize,
+}
+
+impl<'m> Tracker<'m> {
+    pub fn new(model: &'m mut PoseModel, options: TrackerOptions) -> Self {
+        Self {
+            model,
+            options,
+            next: None,
+            last_seen: None,
+            lost_for: 0,
+            crop: vec![0.0; INPUT_SIDE * INPUT_SIDE * 3],
+            inferences: 0,
+        }
+    }
+
+    /// Model runs so far (one per tracked frame, more while searching).
+    pub fn inferences(&self) -> usize {
+        self.inferences
+    }
+
+    /// The person on `frame`, or `None` where none was found.
+    pub fn step(&mut self, frame: &Frame) -> Result<Option<Detection>> {
+        let threshold = self.options.presence_threshold;
+        if let Some(roi) = self.next {
+            let found = self.run(frame, roi)?;
+            if found.presence >= threshold {
+                return Ok(Some(self.accept(found)));
+            }
+        }
+        self.next = None;
+        let mut candidates = Vec::new();
+        if let Some(seen) = self.last_seen {
+            candidates.extend([1.0, 1.4, 0.8].iter().map(|&k| Roi {
+                center: seen.center,
+                size: seen.size * k,
+                rotation: 0.0,
+            }));
+        }
+        if self.last_seen.is_none() || self.lost_for.is_multiple_of(self.options.search_every.max(1)) {
+            candidates.extend(search_grid(frame.width, frame.height));
+        }
+        let mut best: Option<Detection> = None;
+        for roi in candidates {
+            let found = self.run(frame, roi)?;
+            if best.as_ref().is_none_or(|b| found.presence > b.presence) {
+                best = Some(found);
+            }
+        }
+        match best.filter(|b| b.presence >= self.options.acquire_threshold && b.has_human_proportions()) {
+            Some(mut found) => {
+                for _ in 0..2 {
+                    let refined = self.run(frame, found.next_roi())?;
+                    if refined.presence < threshold {
+                        break;
+                    }
+                    found = refined;
+                }
+                Ok(Some(self.accept(found)))
+            }
+            None => {
+                self.lost_for += 1;
+                Ok(None)
+            }
+        }
+    }
+
+    fn accept(&mut self, found: Detection) -> Detection {
+        let next = found.next_roi();
+        self.next = Some(next);
+        self.last_seen = Some(next);
+        self.lost_for = 0;
+        found
+    }
+
+    fn run(&mut self, frame: &Frame, roi: Roi) -> Result<Detection> {
+        crop_into(frame, &roi, INPUT_SIDE, &mut self.crop);
+        let raw = self.model.infer(&self.crop, frame.index)?;
+        self.inferences += 1;
+        let side = INPUT_SIDE as f64;
+        let image = raw
+            .landmarks
+            .iter()
+            .map(|l| {
+                let [x, y] = roi.to_image(f64::from(l[0]), f64::from(l[1]), side);
+                [x, y, f64::from(l[2]) / side * roi.size, f64::from(l[3])]
+            })
+            .collect();
+        let world = raw.world[..BODY_LANDMARKS]
+            .iter()
+            .map(|w| {
+                let [x, y] = roi.rotate(f64::from(w[0]), f64::from(w[1]));
+                Vector3::new(x, y, f64::from(w[2]))
+            })
+            .collect();
+        debug_assert_eq!(raw.landmarks.len(), LANDMARKS);
+        Ok(Detection { frame: frame.index, roi, presence: raw.presence, image, world })
+    }
+}
+
+/// Square crops covering a `width × height` frame at three scales, each half-overlapping.
+pub fn search_grid(width: u32, height: u32) -> Vec<Roi> {
+    let (w, h) = (f64::from(width), f64::from(height));
+    let short = w.min(h);
+    let mut rois = vec![Roi::square([w / 2.0, h / 2.0], w.max(h))];
+    for size in [short, short / 2.0] {
+        let centres = |extent: f64| {
+            let mut at = vec![];
+            let mut c = size / 2.0;
+            while c < extent - size / 2.0 + 1e-9 {
+                at.push(c);
+                c += size / 2.0;
+            }
+            if at.last().is_none_or(|&last| extent - size / 2.0 - last > 1.0) {
+                at.push(extent - size / 2.0);
+            }
+            at
+        };
+        for y in centres(h) {
+            for x in centres(w) {
+                rois.push(Roi::square([x, y], size));
+            }
+        }
+    }
+    rois
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_search_grid_covers_the_frame_at_three_scales() {
+        let rois = search_grid(1280, 720);
+        // 1 whole frame, 3 short-side squares along x, 7 × 3 half-size squares.
+        assert_eq!(rois.len(), 1 + 3 + 21, "{rois:?}");
+        for roi in &rois {
+            assert!(roi.center[0] - roi.size / 2.0 >= -1e-9 || roi.size >= 1280.0);
+            assert!(roi.center[0] + roi.size / 2.0 <= 1280.0 + 1e-9 || roi.size >= 1280.0);
+        }
+        let portrait = search_grid(540, 960);
+        assert!(portrait.iter().any(|r| (r.center[1] - 690.0).abs() < 1e-9 && (r.size - 540.0).abs() < 1e-9));
+    }
+}

@@ -1,0 +1,290 @@
+//! Decoding through an ffmpeg subprocess: `ffprobe` for the stream's facts, `ffmpeg` streaming RGB
+//! frames at the chosen rate and working size on its stdout. A reader thread keeps a few frames
+//! ahead, so decoding overlaps inference; memory stays a few frames whatever the video's length.
+//! (A subprocess, not linked libav*: Debian's builds are GPL, and a crash stays in its process.)
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, sync_channel};
+use std::thread::JoinHandle;
+
+use serde::Serialize;
+
+use crate::{Result, VisionError};
+
+/// What ffprobe says about a video's first video stream, after display rotation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VideoInfo {
+    pub codec: String,
+    pub width: u32,
+    pub height: u32,
+    pub fps: f64,
+    /// From the container; `None` when it does not say (webm). Progress bars only.
+    pub frames: Option<usize>,
+    pub duration_secs: Option<f64>,
+}
+
+/// One decoded frame, RGB24, row-major, at the reader's working size.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub index: usize,
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<u8>,
+}
+
+impl Frame {
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
+        let i = 3 * (y as usize * self.width as usize + x as usize);
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+}
+
+fn parse_rate(rate: &str) -> Option<f64> {
+    let (num, den) = rate.split_once('/').unwrap_or((rate, "1"));
+    let (num, den) = (num.trim().parse::<f64>().ok()?, den.trim().parse::<f64>().ok()?);
+    (num > 0.0 && den > 0.0).then_some(num / den)
+}
+
+/// Runs ffprobe on `path`.
+pub fn probe(path: &Path) -> Result<VideoInfo> {
+    if !path.is_file() {
+        return Err(VisionError::io(path, "no such file"));
+    }
+    let output = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-show_streams", "-show_format", "-of", "json"])
+        .arg(path)
+        .output()
+        .map_err(|e| VisionError::ToolMissing { tool: "ffprobe", detail: e.to_string() })?;
+    let stderr = String::from_utf8_lossy(&output.stderr).trim().to_owned();
+    if !output.status.success() {
+        let detail = if stderr.is_empty() { format!("ffprobe exited with {}", output.status) } else { stderr };
+        return Err(VisionError::NotAVideo { path: path.to_path_buf(), detail });
+    }
+    let json: serde_json::Value = serde_json::from_slice(&output.stdout)
+        .map_err(|e| VisionError::NotAVideo { path: path.to_path_buf(), detail: format!("ffprobe's answer: {e}") })?;
+    let Some(stream) = json["streams"].as_array().and_then(|s| s.first()) else {
+        // A container with no streams at all is what an encoder leaves when it wrote no frame.
+        return Err(if json["format"]["nb_streams"].as_u64() == Some(0) {
+            VisionError::EmptyVideo { path: path.to_path_buf() }
+        } else {
+            VisionError::NoVideoStream { path: path.to_path_buf() }
+        });
+    };
+    let dim = |key: &str| stream[key].as_u64().filter(|&v| v > 0).map(|v| v as u32);
+    let (Some(mut width), Some(mut height)) = (dim("width"), dim("height")) else {
+        return Err(VisionError::NoVideoStream { path: path.to_path_buf() });
+    };
+    // ffmpeg applies the display matrix when decoding; a quarter turn swaps the sides.
+    let rotation = stream["side_data_list"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .find_map(|s| s["rotation"].as_f64())
+        .or_else(|| stream["tags"]["rotate"].as_str().and_then(|r| r.parse().ok()))
+        .unwrap_or(0.0);
+    if (rotation.abs() - 90.0).abs() < 1.0 || (rotation.abs() - 270.0).abs() < 1.0 {
+        std::mem::swap(&mut width, &mut height);
+    }
+    let fps = ["avg_frame_rate", "r_frame_rate"]
+        .iter()
+        .find_map(|key| stream[*key].as_str().and_then(parse_rate))
+        .filter(|f| *f < 1000.0)
+        .ok_or_else(|| VisionError::NotAVideo { path: path.to_path_buf(), detail: "no frame rate".into() })?;
+    let number = |v: &serde_json::Value| v.as_str().and_then(|s| s.parse::<f64>().ok()).or_else(|| v.as_f64());
+    let duration_secs = number(&stream["duration"]).or_else(|| number(&json["format"]["duration"]));
+    let frames =
+        number(&stream["nb_frames"]).map(|n| n as usize).or_else(|| duration_secs.map(|d| (d * fps).round() as usize));
+    Ok(VideoInfo {
+        codec: stream["codec_name"].as_str().unwrap_or("unknown").to_owned(),
+        width,
+        height,
+        fps,
+        frames,
+        duration_secs,
+    })
+}
+
+/// How frames are delivered: the rate (never above the source's) and the working size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecodePlan {
+    pub fps: f64,
+    pub width: u32,
+    pub height: u32,
+    /// Source pixels per working pixel (≥ 1).
+    pub scale: f64,
+}
+
+impl DecodePlan {
+    /// Frames at `fps` (capped at the source's), scaled down so the long side is at most
+    /// `max_side` pixels: the pose model sees a 256-pixel crop, so more resolution only costs.
+    pub fn new(info: &VideoInfo, fps: f64, max_side: u32) -> Self {
+        let long = info.width.max(info.height);
+        let scale = (f64::from(long) / f64::from(max_side.max(64))).max(1.0);
+        let even = |v: u32| ((f64::from(v) / scale / 2.0).round() as u32 * 2).max(2);
+        let (width, height) =
+            if scale > 1.0 { (even(info.width), even(info.height)) } else { (info.width, info.height) };
+        let scale = f64::from(info.width) / f64::from(width);
+        Self { fps: fps.min(info.fps), width, height, scale }
+    }
+
+    /// Frames expected at this plan's rate (for progress).
+    pub fn expected_frames(&self, info: &VideoInfo) -> Option<usize> {
+        info.duration_secs.map(|d| (d * self.fps).floor() as usize + 1).or(info.frames)
+    }
+}
+
+/// Frames of one video, decoded by ffmpeg in its own process, read ahead on a thread.
+pub struct FrameReader {
+    path: PathBuf,
+    child: Child,
+    frames: Receiver<std::io::Result<Frame>>,
+    reader: Option<JoinHandle<()>>,
+    stderr: Option<JoinHandle<String>>,
+    delivered: usize,
+    finished: bool,
+}
+
+impl FrameReader {
+    pub fn open(path: &Path, plan: &DecodePlan) -> Result<Self> {
+        let filter = format!("fps={},scale={}:{}:flags=area", plan.fps, plan.width, plan.height);
+        let mut child = Command::new("ffmpeg")
+            .args(["-nostdin", "-v", "error", "-i"])
+            .arg(path)
+            .args(["-an", "-sn", "-vf", &filter, "-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| VisionError::ToolMissing { tool: "ffmpeg", detail: e.to_string() })?;
+        let (Some(mut stdout), Some(mut stderr)) = (child.stdout.take(), child.stderr.take()) else {
+            return Err(VisionError::ToolMissing { tool: "ffmpeg", detail: "no pipes".into() });
+        };
+        let (width, height) = (plan.width, plan.height);
+        let frame_bytes = width as usize * height as usize * 3;
+        let (sender, frames) = sync_channel(4);
+        let reader = std::thread::spawn(move || {
+            for index in 0.. {
+                let mut rgb = vec![0u8; frame_bytes];
+                match read_full(&mut stdout, &mut rgb) {
+                    Ok(0) => break,
+                    Ok(n) if n < frame_bytes => {
+                        let cut = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "a cut frame");
+                        let _ = sender.send(Err(cut));
+                        break;
+                    }
+                    Ok(_) => {
+                        if sender.send(Ok(Frame { index, width, height, rgb })).is_err() {
+                            break;
+                        }
+                    }
+                    Err(e) => {
+                        let _ = sender.send(Err(e));
+                        break;
+                    }
+                }
+            }
+        });
+        let stderr = std::thread::spawn(move || {
+            let mut text = String::new();
+            let _ = stderr.read_to_string(&mut text);
+            text
+        });
+        Ok(Self {
+            path: path.to_path_buf(),
+            child,
+            frames,
+            reader: Some(reader),
+            stderr: Some(stderr),
+            delivered: 0,
+            finished: false,
+        })
+    }
+
+    /// The next frame; `Ok(None)` at the end; an error if ffmpeg failed or cut a frame.
+    pub fn next_frame(&mut self) -> Result<Option<Frame>> {
+        if self.finished {
+            return Ok(None);
+        }
+        match self.frames.recv() {
+            Ok(Ok(frame)) => {
+                self.delivered += 1;
+                Ok(Some(frame))
+            }
+            Ok(Err(e)) => {
+                self.finished = true;
+                let detail = self.finish().err().unwrap_or_else(|| e.to_string());
+                Err(VisionError::Decode { path: self.path.clone(), frames: self.delivered, detail })
+            }
+            Err(_) => {
+                self.finished = true;
+                match self.finish() {
+                    Ok(()) if self.delivered == 0 => Err(VisionError::EmptyVideo { path: self.path.clone() }),
+                    Ok(()) => Ok(None),
+                    Err(detail) => Err(VisionError::Decode { path: self.path.clone(), frames: self.delivered, detail }),
+                }
+            }
+        }
+    }
+
+    /// Waits for ffmpeg; its message if it failed.
+    fn finish(&mut self) -> std::result::Result<(), String> {
+        if let Some(reader) = self.reader.take() {
+            let _ = reader.join();
+        }
+        let status = self.child.wait().map_err(|e| e.to_string())?;
+        let stderr = self.stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        if status.success() {
+            Ok(())
+        } else {
+            let message = stderr.lines().last().unwrap_or("").trim().to_owned();
+            Err(if message.is_empty() { format!("ffmpeg exited with {status}") } else { message })
+        }
+    }
+}
+
+impl Drop for FrameReader {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn read_full(source: &mut impl Read, buffer: &mut [u8]) -> std::io::Result<usize> {
+    let mut filled = 0;
+    while filled < buffer.len() {
+        match source.read(&mut buffer[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_rates_parse_as_fractions() {
+        assert_eq!(parse_rate("30000/1001").map(|r| (r * 1000.0).round()), Some(29970.0));
+        assert_eq!(parse_rate("25"), Some(25.0));
+        assert_eq!(parse_rate("0/0"), None);
+    }
+
+    #[test]
+    fn the_plan_scales_the_long_side_down_and_never_raises_the_rate() {
+        let info =
+            VideoInfo { codec: "h264".into(), width: 1080, height: 1920, fps: 60.0, frames: None, duration_secs: None };
+        let plan = DecodePlan::new(&info, 30.0, 960);
+        assert_eq!((plan.width, plan.height, plan.fps), (540, 960, 30.0));
+        assert!((plan.scale - 2.0).abs() < 1e-12);
+        let slow = DecodePlan::new(&VideoInfo { fps: 24.0, ..info.clone() }, 30.0, 4096);
+        assert_eq!((slow.width, slow.height, slow.fps, slow.scale), (1080, 1920, 24.0, 1.0));
+    }
+}

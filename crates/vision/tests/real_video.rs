@@ -1,0 +1,93 @@
+//! The shared public clips, end to end: the person is found, the measured bones hold their length,
+//! and the extracted motion retargets onto the G1 within the retargeting quality limits.
+
+use std::path::PathBuf;
+
+use understudy_retarget::{RetargetMap, detect_preset, retarget};
+use understudy_robot::Robot;
+use understudy_vision::{ExtractOptions, PoseModel, extract};
+
+fn lite_model() -> PathBuf {
+    understudy_testdata::shared_data().join("models/pose_landmark_lite.onnx")
+}
+
+fn video(name: &str) -> PathBuf {
+    understudy_testdata::shared_data().join("video").join(name)
+}
+
+/// Extracts `name` with the lite model, checks what every clip must show, and returns the report.
+fn check_clip(name: &str) -> understudy_vision::PlausibilityReport {
+    let mut model = PoseModel::load(&lite_model(), 0).unwrap();
+    let mut last = 0;
+    let extraction = extract(&video(name), &mut model, &ExtractOptions::default(), &mut |done, _| last = done).unwrap();
+    let r = &extraction.report;
+    eprintln!("{name}: {}", serde_json::to_string_pretty(r).unwrap());
+    eprintln!("{name}: timings {:?}, {} inferences", extraction.timings, extraction.inferences);
+    assert_eq!(last, r.decoded_frames, "progress reaches the last frame");
+    assert!(r.person_fraction >= 0.95, "{name}: person on {:.3} of frames", r.person_fraction);
+    let motion = &extraction.motion;
+    assert_eq!(motion.fps().get(), 30.0);
+    // The fitted skeleton has exactly constant bones.
+    let first = motion.bone_lengths(0);
+    for t in [motion.frames() / 2, motion.frames() - 1] {
+        for (a, b) in first.iter().zip(motion.bone_lengths(t)) {
+            assert!((a - b).abs() < 1e-9, "{name}: bone {a} → {b} at frame {t}");
+        }
+    }
+
+    extraction.report
+}
+
+fn retarget_within_limits(name: &str) {
+    let mut model = PoseModel::load(&lite_model(), 0).unwrap();
+    let motion = extract(&video(name), &mut model, &ExtractOptions::default(), &mut |_, _| {}).unwrap().motion;
+    let motion = &motion;
+    let robot = Robot::from_name("g1").unwrap();
+    let map = RetargetMap::resolve("g1", &robot).unwrap();
+    let preset = detect_preset(motion.skeleton()).unwrap();
+    assert_eq!(preset.family, "blazepose");
+    let q = retarget(&robot, &map, &preset, motion).unwrap().report;
+    eprintln!(
+        "{name}: retarget margin {:.3} speed/limit {:.2} pen {:.4} m slide {:.3} m/s contact {:.2} kp err {:.3} m self {:?}",
+        q.joint_limit_margin_rad,
+        q.max_speed_to_limit,
+        q.penetration_m,
+        q.foot_slide_median_m_per_sec,
+        q.foot_contact_fraction,
+        q.keypoint_error_mean_m,
+        q.self_collisions
+    );
+    assert!(q.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", q.tightest_joint);
+    assert!(q.max_speed_to_limit <= 1.0 + 1e-6, "{name}: speed/limit {}", q.max_speed_to_limit);
+    assert!(q.penetration_m <= 0.005, "{name}: penetration {} m", q.penetration_m);
+    assert!(q.foot_slide_median_m_per_sec <= 0.02, "{name}: slide {} m/s", q.foot_slide_median_m_per_sec);
+}
+
+#[test]
+fn pose2sim_single_person_is_found_throughout_and_its_legs_hold_their_length() {
+    let r = check_clip("pose2sim_singleperson_cam01.mp4");
+    assert_eq!(r.frames_with_person, r.decoded_frames);
+    // The lite model's world landmarks: legs within 5 % over the clip; the arms, crossing the body
+    // while the person turns, vary more (their spread is in the report).
+    for bone in r.bones.iter().filter(|b| b.bone.contains("thigh") || b.bone.contains("shin")) {
+        assert!(bone.coefficient_of_variation <= 0.05, "{}: {:.3}", bone.bone, bone.coefficient_of_variation);
+    }
+    assert!(r.warnings.iter().all(|w| !w.contains("m/s (>")), "no tracking jump: {:?}", r.warnings);
+}
+
+#[test]
+fn pose2sim_extraction_retargets_to_the_g1_within_the_quality_limits() {
+    retarget_within_limits("pose2sim_singleperson_cam01.mp4");
+}
+
+#[test]
+fn sports2d_is_tracked_through_the_flip_and_the_report_flags_the_jump_to_the_second_person() {
+    // A man flips off a box while a woman walks past in front of it; the crop, placed from the
+    // previous landmarks, passes to her for a few frames. The report must say so.
+    let r = check_clip("sports2d_demo.mp4");
+    assert!(
+        r.warnings.iter().any(|w| w.contains("a tracking jump") || w.contains("faster than a sprinter")),
+        "{:?}",
+        r.warnings
+    );
+}
