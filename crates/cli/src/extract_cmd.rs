@@ -34,7 +34,7 @@ pub struct ExtractArgs {
     /// Field of view of the camera along the image's long side, degrees (sets the root's depth).
     #[arg(long, default_value_t = 60.0)]
     fov_deg: f64,
-    /// ONNX Runtime threads (default: one per core).
+    /// ONNX Runtime threads (default: one per core but one, which decodes).
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Also write this .mp4 with the landmarks and skeleton drawn on the frames.
@@ -156,7 +156,7 @@ pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, json: bool) ->
         println!("{}", serde_json::to_string_pretty(&b).map_err(|e| Failure::new(e.to_string(), ""))?);
         return Ok(());
     }
-    let threads = if threads == 0 { "ONNX Runtime's default".to_owned() } else { threads.to_string() };
+    let threads = b.threads;
     println!(
         "{} with {} ({threads} threads), {} frames at {} fps:",
         video.display(),
@@ -173,8 +173,13 @@ pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, json: bool) ->
     println!("  bare model   {:>7.1} frames/s", b.model_frames_per_sec);
     println!("  ratio        {:>7.3}", b.ratio);
     println!(
-        "  time: tracking {:.2} s, waiting for frames {:.2} s, fit {:.3} s, total {:.2} s",
-        b.timings.tracking_secs, b.timings.decode_wait_secs, b.timings.fit_secs, b.timings.total_secs
+        "  time: tracking {:.2} s (crops {:.2} s, model {:.2} s), waiting for frames {:.2} s, fit {:.3} s, total {:.2} s",
+        b.timings.tracking_secs,
+        b.timings.crop_secs,
+        b.timings.model_secs,
+        b.timings.decode_wait_secs,
+        b.timings.fit_secs,
+        b.timings.total_secs
     );
     Ok(())
 }

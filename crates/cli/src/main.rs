@@ -261,7 +261,7 @@ enum BenchCommand {
         /// Pose model: lite, full, heavy or an .onnx path.
         #[arg(long, default_value = "full")]
         model: String,
-        /// ONNX Runtime threads (default: one per core).
+        /// ONNX Runtime threads (default: one per core but one, which decodes).
         #[arg(long, default_value_t = 0)]
         threads: usize,
         #[arg(long, default_value_t = 30.0)]

@@ -51,7 +51,7 @@ fn extract_writes_a_bvh_that_reproduces_the_motion_plus_report_and_overlay() {
         .arg(&overlay)
         .output()
         .unwrap();
-    assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "720,50");
+    assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "1080,50");
 }
 
 #[test]

@@ -10,14 +10,17 @@ use serde::Serialize;
 use crate::extract::{ExtractOptions, Timings, extract};
 use crate::model::{INPUT_SIDE, PoseModel};
 use crate::roi::{Roi, crop_into};
-use crate::video::{DecodePlan, FrameReader, probe};
+use crate::video::{DecodePlan, FrameReader, PixelFormat, probe};
 use crate::{Result, VisionError};
+
+/// Timed runs of each side; the fastest counts.
+pub const REPEATS: usize = 3;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct ExtractBench {
     pub video: PathBuf,
     pub model: PathBuf,
-    /// ONNX Runtime intra-op threads (0: its default, one per core).
+    /// ONNX Runtime intra-op threads.
     pub threads: usize,
     pub frames: usize,
     pub inferences: usize,
@@ -27,12 +30,13 @@ pub struct ExtractBench {
     pub timings: Timings,
 }
 
-/// Times `extract` on `video` and the bare model on a crop of its first frame.
+/// Times `extract` on `video` and the bare model on a crop of its first frame, the same number of
+/// model runs as the video has frames, alternately, [`REPEATS`] times each.
 pub fn run(video: &Path, model_path: &Path, threads: usize, options: &ExtractOptions) -> Result<ExtractBench> {
     let mut model = PoseModel::load(model_path, threads)?;
     let info = probe(video)?;
     let plan = DecodePlan::new(&info, options.fps, options.max_side);
-    let first = FrameReader::open(video, &plan)?
+    let first = FrameReader::open(video, &plan, PixelFormat::Yuv420p, 0)?
         .next_frame()?
         .ok_or_else(|| VisionError::EmptyVideo { path: video.to_path_buf() })?;
     let mut crop = vec![0.0; INPUT_SIDE * INPUT_SIDE * 3];
@@ -45,19 +49,32 @@ pub fn run(video: &Path, model_path: &Path, threads: usize, options: &ExtractOpt
         model.infer(&crop, 0)?;
     }
 
-    let extraction = extract(video, &mut model, options, &mut |_, _| {})?;
-    let frames = extraction.report.decoded_frames;
-    let runs = frames.max(30);
-    let started = Instant::now();
-    for _ in 0..runs {
-        model.infer(&crop, 0)?;
+    // Best of `REPEATS` for both sides: shared cores make single timings noisy.
+    let mut best: Option<crate::extract::Extraction> = None;
+    let mut model_secs = f64::INFINITY;
+    let mut runs = 0;
+    for _ in 0..REPEATS {
+        let extraction = extract(video, &mut model, options, &mut |_, _| {})?;
+        runs = extraction.report.decoded_frames.max(30);
+        let started = Instant::now();
+        for _ in 0..runs {
+            model.infer(&crop, 0)?;
+        }
+        model_secs = model_secs.min(started.elapsed().as_secs_f64());
+        if best.as_ref().is_none_or(|b| extraction.timings.total_secs < b.timings.total_secs) {
+            best = Some(extraction);
+        }
     }
-    let model_fps = runs as f64 / started.elapsed().as_secs_f64();
+    let Some(extraction) = best else {
+        return Err(VisionError::EmptyVideo { path: video.to_path_buf() });
+    };
+    let frames = extraction.report.decoded_frames;
+    let model_fps = runs as f64 / model_secs;
     let extract_fps = frames as f64 / extraction.timings.total_secs;
     Ok(ExtractBench {
         video: video.to_path_buf(),
         model: model_path.to_path_buf(),
-        threads,
+        threads: model.threads(),
         frames,
         inferences: extraction.inferences,
         extract_frames_per_sec: extract_fps,

@@ -9,7 +9,7 @@ use understudy_motion::{Fps, HumanMotion};
 use crate::fit::{BoneSpread, FitOptions, Fitted, Observations, fit, percentile};
 use crate::model::PoseModel;
 use crate::tracker::{Detection, Tracker, TrackerOptions};
-use crate::video::{DecodePlan, FrameReader, VideoInfo, probe};
+use crate::video::{DecodePlan, FrameReader, PixelFormat, VideoInfo, probe};
 use crate::{Result, VisionError};
 
 #[derive(Debug, Clone, Copy)]
@@ -19,13 +19,22 @@ pub struct ExtractOptions {
     pub fps: f64,
     /// Long side of the working frames, pixels.
     pub max_side: u32,
+    /// ffmpeg's decoding threads (0: ffmpeg's choice). One keeps decoding on the core the model
+    /// leaves free (see [`crate::model::default_threads`]).
+    pub decode_threads: usize,
     pub tracker: TrackerOptions,
     pub fit: FitOptions,
 }
 
 impl Default for ExtractOptions {
     fn default() -> Self {
-        Self { fps: 30.0, max_side: 1280, tracker: TrackerOptions::default(), fit: FitOptions::default() }
+        Self {
+            fps: 30.0,
+            max_side: 1920,
+            decode_threads: 1,
+            tracker: TrackerOptions::default(),
+            fit: FitOptions::default(),
+        }
     }
 }
 
@@ -35,8 +44,10 @@ pub struct Timings {
     pub total_secs: f64,
     /// Waiting for ffmpeg's next frame (decoding that did not overlap inference).
     pub decode_wait_secs: f64,
-    /// Cropping plus model runs.
+    /// Cropping plus model runs, and the two parts.
     pub tracking_secs: f64,
+    pub crop_secs: f64,
+    pub model_secs: f64,
     pub fit_secs: f64,
 }
 
@@ -71,6 +82,8 @@ pub struct PlausibilityReport {
     /// Measured landmark distances (before the constant-length fit).
     pub bones: Vec<BoneSpread>,
     pub max_bone_variation: f64,
+    /// (Frame, body part) left/right swaps of the model undone.
+    pub swapped_sides: usize,
     /// Mean distance of a joint from the midpoint of its neighbours in time, millimetres.
     pub jitter_mm: f64,
     pub foot_contact_fraction: f64,
@@ -94,7 +107,7 @@ pub fn extract(
     let info = probe(video)?;
     let plan = DecodePlan::new(&info, options.fps, options.max_side);
     let expected = plan.expected_frames(&info);
-    let mut reader = FrameReader::open(video, &plan)?;
+    let mut reader = FrameReader::open(video, &plan, PixelFormat::Yuv420p, options.decode_threads)?;
     let mut tracker = Tracker::new(model, options.tracker);
     let mut detections = Vec::new();
     let mut timings = Timings::default();
@@ -108,6 +121,7 @@ pub fn extract(
         progress(detections.len(), expected);
     }
     let inferences = tracker.inferences();
+    (timings.crop_secs, timings.model_secs) = tracker.crop_and_model_secs();
     drop(tracker);
     let decoded = detections.len();
     let with_person = detections.iter().flatten().count();
@@ -219,6 +233,7 @@ fn report(
         longest_gap_secs: longest as f64 * dt,
         bones: fitted.bones.clone(),
         max_bone_variation,
+        swapped_sides: fitted.swapped_sides,
         jitter_mm: if count > 0 { 1000.0 * jitter / count as f64 } else { 0.0 },
         foot_contact_fraction: fitted.contact.iter().filter(|&&c| c).count() as f64 / frames.max(1) as f64,
         foot_slide_median_m_per_sec: percentile(&slides, 0.5),

@@ -76,6 +76,8 @@ pub struct Fitted {
     pub bones: Vec<BoneSpread>,
     /// Per motion frame: whether a foot is down.
     pub contact: Vec<bool>,
+    /// (Frame, body part) left/right swaps of the model undone.
+    pub swapped_sides: usize,
 }
 
 /// The extracted skeleton's joints: name, parent, rest offset (joint frames at rest are the world's:
@@ -263,6 +265,38 @@ impl Sample {
     }
 }
 
+/// Left/right landmark pairs by body part: BlazePose sometimes trades the sides of a part between
+/// frames (profile views, crossed legs).
+const SIDE_GROUPS: [&[(usize, usize)]; 3] = [
+    &[(23, 24), (25, 26), (27, 28), (29, 30), (31, 32)],
+    &[(11, 12), (13, 14), (15, 16), (17, 18), (19, 20), (21, 22)],
+    &[(1, 4), (2, 5), (3, 6), (7, 8), (9, 10)],
+];
+
+/// Undoes side swaps: where a part's landmarks are much nearer the previous frame's with left and
+/// right exchanged, they are exchanged. Returns the number of (frame, part) swaps undone.
+fn unswap_sides(samples: &mut [Sample]) -> usize {
+    let mut swaps = 0;
+    for t in 1..samples.len() {
+        let (before, after) = samples.split_at_mut(t);
+        let (previous, current) = (&before[t - 1], &mut after[0]);
+        for group in SIDE_GROUPS {
+            let distance = |a: usize, b: usize| (current.world[a] - previous.world[b]).norm();
+            let keep: f64 = group.iter().map(|&(l, r)| distance(l, l) + distance(r, r)).sum();
+            let swap: f64 = group.iter().map(|&(l, r)| distance(r, l) + distance(l, r)).sum();
+            if swap < 0.5 * keep {
+                for &(l, r) in group {
+                    current.world.swap(l, r);
+                    current.image.swap(l, r);
+                    current.visibility.swap(l, r);
+                }
+                swaps += 1;
+            }
+        }
+    }
+    swaps
+}
+
 /// The translation that projects `sample`'s world landmarks onto its image points.
 fn solve_translation(sample: &Sample, focal: f64, centre: [f64; 2], min_visibility: f64) -> Option<Vec3> {
     let mut a = Matrix3::zeros();
@@ -311,6 +345,7 @@ pub fn fit(obs: &Observations<'_>, options: &FitOptions) -> Option<Result<Fitted
             }
         }
     }
+    let swapped_sides = unswap_sides(&mut samples);
     let dt = 1.0 / obs.fps;
     let (w, h) = (f64::from(obs.width), f64::from(obs.height));
     let focal = 0.5 * w.max(h) / (0.5 * options.fov_deg.to_radians()).tan();
@@ -537,6 +572,7 @@ pub fn fit(obs: &Observations<'_>, options: &FitOptions) -> Option<Result<Fitted
         found,
         bones,
         contact,
+        swapped_sides,
     }))
 }
 

@@ -115,11 +115,20 @@ fn sigmoid(x: f32) -> f32 {
 pub struct PoseModel {
     path: PathBuf,
     session: Session,
+    threads: usize,
+}
+
+/// Inference threads when none are asked for: one per core but one, which ffmpeg decodes on.
+/// Tracking is sequential (each crop comes from the last landmarks), so decoding the next frame
+/// on its own core while the model runs beats giving the model every core.
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
 }
 
 impl PoseModel {
-    /// Loads `path` with `threads` intra-op threads (0: ONNX Runtime's choice), checking the I/O.
+    /// Loads `path` with `threads` intra-op threads (0: [`default_threads`]), checking the I/O.
     pub fn load(path: &Path, threads: usize) -> Result<Self> {
+        let threads = if threads == 0 { default_threads() } else { threads };
         init_runtime()?;
         if !path.is_file() {
             return Err(VisionError::ModelMissing { name: path.display().to_string(), path: path.to_path_buf() });
@@ -127,16 +136,19 @@ impl PoseModel {
         let load = |e: ort::Error| VisionError::ModelLoad { path: path.to_path_buf(), detail: e.to_string() };
         let mut builder = Session::builder().map_err(load)?;
         builder = builder.with_optimization_level(GraphOptimizationLevel::Level3).map_err(load)?;
-        if threads > 0 {
-            builder = builder.with_intra_threads(threads).map_err(load)?;
-        }
+        builder = builder.with_intra_threads(threads).map_err(load)?;
         let session = builder.commit_from_file(path).map_err(load)?;
         check_contract(path, &session)?;
-        Ok(Self { path: path.to_path_buf(), session })
+        Ok(Self { path: path.to_path_buf(), session, threads })
     }
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// ONNX Runtime's intra-op threads.
+    pub fn threads(&self) -> usize {
+        self.threads
     }
 
     /// Runs the model on one crop (`INPUT_SIDE² × 3` values in [0, 1]). `frame` names errors.

@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 
 use crate::landmarks::{CONNECTIONS, NAMES};
 use crate::tracker::Detection;
-use crate::video::{DecodePlan, Frame, FrameReader};
+use crate::video::{DecodePlan, Frame, FrameReader, PixelFormat};
 use crate::{Result, VisionError};
 
 const LEFT: [u8; 3] = [255, 138, 0];
@@ -29,7 +29,7 @@ fn colour(landmark: usize) -> [u8; 3] {
 fn put(frame: &mut Frame, x: i64, y: i64, rgb: [u8; 3]) {
     if x >= 0 && y >= 0 && (x as u32) < frame.width && (y as u32) < frame.height {
         let i = 3 * (y as usize * frame.width as usize + x as usize);
-        frame.rgb[i..i + 3].copy_from_slice(&rgb);
+        frame.data[i..i + 3].copy_from_slice(&rgb);
     }
 }
 
@@ -93,7 +93,7 @@ pub fn write_overlay(video: &Path, plan: &DecodePlan, detections: &[Option<Detec
         .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| VisionError::ToolMissing { tool: "ffmpeg", detail: e.to_string() })?;
-    let mut reader = FrameReader::open(video, plan)?;
+    let mut reader = FrameReader::open(video, plan, PixelFormat::Rgb24, 0)?;
     let written = (|| -> Result<()> {
         let Some(stdin) = encoder.stdin.as_mut() else {
             return Err(VisionError::io(out, "ffmpeg took no input"));
@@ -101,7 +101,7 @@ pub fn write_overlay(video: &Path, plan: &DecodePlan, detections: &[Option<Detec
         while let Some(mut frame) = reader.next_frame()? {
             let index = frame.index;
             draw(&mut frame, detections.get(index).and_then(Option::as_ref));
-            stdin.write_all(&frame.rgb).map_err(|e| VisionError::io(out, format!("the encoder stopped: {e}")))?;
+            stdin.write_all(&frame.data).map_err(|e| VisionError::io(out, format!("the encoder stopped: {e}")))?;
         }
         Ok(())
     })();

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::video::Frame;
+use crate::video::{Frame, PixelFormat};
 
 /// A rotated square in working-frame pixels. `rotation` turns the crop's axes into the image's
 /// (clockwise on screen, since image y points down): 0 for an upright person.
@@ -43,46 +43,131 @@ impl Roi {
     }
 }
 
+/// One 8-bit plane of a frame: `channels` interleaved values per pixel, `black` outside it.
+struct Plane<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+    channels: usize,
+    black: f32,
+}
+
+impl Plane<'_> {
+    /// [`Plane::sample`] for a single-channel plane where `(x, y)` and its lower-right
+    /// neighbour are known to be inside.
+    #[inline]
+    fn sample_inside(&self, x: f32, y: f32) -> f32 {
+        let (x0, y0) = (x as usize, y as usize);
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let i = y0 * self.width + x0;
+        let d = &self.data[i..i + self.width + 2];
+        let (a, b, c, e) = (f32::from(d[0]), f32::from(d[1]), f32::from(d[self.width]), f32::from(d[self.width + 1]));
+        let top = a + fx * (b - a);
+        top + fy * (c + fx * (e - c) - top)
+    }
+
+    /// Bilinear value of channel `c` at `(x, y)` (pixel centres at integers).
+    #[inline]
+    fn sample(&self, x: f32, y: f32, c: usize) -> f32 {
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (x0, y0) = (x0 as isize, y0 as isize);
+        let at = |xx: isize, yy: isize| -> f32 {
+            if xx < 0 || yy < 0 || xx as usize >= self.width || yy as usize >= self.height {
+                self.black
+            } else {
+                f32::from(self.data[(yy as usize * self.width + xx as usize) * self.channels + c])
+            }
+        };
+        let top = at(x0, y0) + fx * (at(x0 + 1, y0) - at(x0, y0));
+        let bottom = at(x0, y0 + 1) + fx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
+        top + fy * (bottom - top)
+    }
+}
+
+/// The columns `t` in `0..side` (first, last) with `lo ≤ p + q·t < hi`, one column of margin
+/// each side for rounding; `None` when there are none.
+fn inside_span(p: f32, q: f32, lo: f32, hi: f32, side: usize) -> Option<(usize, usize)> {
+    let (mut first, mut last) = (0.0f32, side as f32 - 1.0);
+    if q.abs() < 1e-9 {
+        if p < lo || p >= hi {
+            return None;
+        }
+    } else {
+        let (a, b) = ((lo - p) / q, (hi - p) / q);
+        first = first.max(a.min(b).ceil() + 1.0);
+        last = last.min(a.max(b).floor() - 1.0);
+    }
+    (first <= last).then_some((first as usize, last as usize))
+}
+
 /// Fills `out` (`side × side × 3`, row-major RGB in [0, 1]) with the crop `roi` of `frame`.
+/// YUV frames are converted (BT.601, limited range) only where the crop samples them.
 pub fn crop_into(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]) {
     debug_assert_eq!(out.len(), side * side * 3);
-    let (w, h) = (frame.width as i64, frame.height as i64);
+    let (w, h) = (frame.width as usize, frame.height as usize);
     let (s, c) = roi.rotation.sin_cos();
     let step = roi.size / side as f64;
     // Image position of crop pixel (0, 0)'s centre and the steps along a crop row and column.
     let origin = roi.to_image(0.5, 0.5, side as f64);
-    let (du, dv) = ([c * step, s * step], [-s * step, c * step]);
-    let rgb = &frame.rgb;
-    let stride = 3 * frame.width as usize;
-    for row in 0..side {
-        let mut x = origin[0] + dv[0] * row as f64 - 0.5;
-        let mut y = origin[1] + dv[1] * row as f64 - 0.5;
-        let line = &mut out[row * side * 3..(row + 1) * side * 3];
-        for px in line.chunks_exact_mut(3) {
-            let (x0, y0) = (x.floor(), y.floor());
-            let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
-            let (x0, y0) = (x0 as i64, y0 as i64);
-            let mut acc = [0f32; 3];
-            for (yy, wy) in [(y0, 1.0 - fy), (y0 + 1, fy)] {
-                if yy < 0 || yy >= h || wy == 0.0 {
-                    continue;
-                }
-                for (xx, wx) in [(x0, 1.0 - fx), (x0 + 1, fx)] {
-                    if xx < 0 || xx >= w || wx == 0.0 {
-                        continue;
+    let (du, dv) = ([(c * step) as f32, (s * step) as f32], [(-s * step) as f32, (c * step) as f32]);
+    let start = |row: usize| {
+        (
+            (origin[0] + f64::from(dv[0]) * row as f64 - 0.5) as f32,
+            (origin[1] + f64::from(dv[1]) * row as f64 - 0.5) as f32,
+        )
+    };
+    match frame.format {
+        PixelFormat::Rgb24 => {
+            let plane = Plane { data: &frame.data, width: w, height: h, channels: 3, black: 0.0 };
+            for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
+                let (mut x, mut y) = start(row);
+                for px in line.chunks_exact_mut(3) {
+                    for (k, value) in px.iter_mut().enumerate() {
+                        *value = plane.sample(x, y, k) * (1.0 / 255.0);
                     }
-                    let i = yy as usize * stride + 3 * xx as usize;
-                    let weight = wx * wy;
-                    acc[0] += weight * f32::from(rgb[i]);
-                    acc[1] += weight * f32::from(rgb[i + 1]);
-                    acc[2] += weight * f32::from(rgb[i + 2]);
+                    x += du[0];
+                    y += du[1];
                 }
             }
-            px[0] = acc[0] / 255.0;
-            px[1] = acc[1] / 255.0;
-            px[2] = acc[2] / 255.0;
-            x += du[0];
-            y += du[1];
+        }
+        PixelFormat::Yuv420p => {
+            let (cw, ch) = (w.div_ceil(2), h.div_ceil(2));
+            let luma = Plane { data: &frame.data[..w * h], width: w, height: h, channels: 1, black: 16.0 };
+            let chroma = |k: usize| Plane {
+                data: &frame.data[w * h + k * cw * ch..w * h + (k + 1) * cw * ch],
+                width: cw,
+                height: ch,
+                channels: 1,
+                black: 128.0,
+            };
+            let (u_plane, v_plane) = (chroma(0), chroma(1));
+            // Per row, the columns whose samples and neighbours (chroma included) are inside
+            // take the fast path; only the crop's overhang checks bounds.
+            let (lo_x, hi_x, lo_y, hi_y) = (1.0f32, w as f32 - 3.0, 1.0f32, h as f32 - 3.0);
+            for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
+                let (mut x, mut y) = start(row);
+                let (first, last) = inside_span(x, du[0], lo_x, hi_x, side)
+                    .and_then(|(a, b)| {
+                        let (c, d) = inside_span(y, du[1], lo_y, hi_y, side)?;
+                        (a.max(c) <= b.min(d)).then_some((a.max(c), b.min(d)))
+                    })
+                    .unwrap_or((1, 0));
+                for (col, px) in line.chunks_exact_mut(3).enumerate() {
+                    let (cx, cy) = (0.5 * x - 0.25, 0.5 * y - 0.25);
+                    let (luma, u, v) = if (first..=last).contains(&col) {
+                        (luma.sample_inside(x, y), u_plane.sample_inside(cx, cy), v_plane.sample_inside(cx, cy))
+                    } else {
+                        (luma.sample(x, y, 0), u_plane.sample(cx, cy, 0), v_plane.sample(cx, cy, 0))
+                    };
+                    let (luma, u, v) = (1.164 * (luma - 16.0), u - 128.0, v - 128.0);
+                    px[0] = ((luma + 1.596 * v) * (1.0 / 255.0)).clamp(0.0, 1.0);
+                    px[1] = ((luma - 0.392 * u - 0.813 * v) * (1.0 / 255.0)).clamp(0.0, 1.0);
+                    px[2] = ((luma + 2.017 * u) * (1.0 / 255.0)).clamp(0.0, 1.0);
+                    x += du[0];
+                    y += du[1];
+                }
+            }
         }
     }
 }
@@ -98,7 +183,22 @@ mod tests {
                 rgb.extend([x as u8, y as u8, 7]);
             }
         }
-        Frame { index: 0, width, height, rgb }
+        Frame { index: 0, width, height, format: PixelFormat::Rgb24, data: rgb }
+    }
+
+    #[test]
+    fn yuv_frames_crop_to_the_same_colours_as_rgb() {
+        // A flat 4 × 4 frame of one colour in limited-range BT.601: Y 81, U 90, V 240 is pure red.
+        let mut data = vec![81u8; 16];
+        data.extend([90u8; 4]);
+        data.extend([240u8; 4]);
+        let frame = Frame { index: 0, width: 4, height: 4, format: PixelFormat::Yuv420p, data };
+        let mut out = vec![0.0; 2 * 2 * 3];
+        crop_into(&frame, &Roi::square([2.0, 2.0], 2.0), 2, &mut out);
+        assert!(out[0] > 0.97 && out[1] < 0.03 && out[2] < 0.03, "{:?}", &out[..3]);
+        let mut outside = vec![1.0; 3];
+        crop_into(&frame, &Roi::square([-50.0, -50.0], 2.0), 1, &mut outside);
+        assert!(outside.iter().all(|&v| v.abs() < 1e-6), "outside is black: {outside:?}");
     }
 
     #[test]

@@ -91,6 +91,8 @@ pub struct Tracker<'m> {
     lost_for: usize,
     crop: Vec<f32>,
     inferences: usize,
+    crop_secs: f64,
+    model_secs: f64,
 }
 
 impl<'m> Tracker<'m> {
@@ -103,12 +105,19 @@ impl<'m> Tracker<'m> {
             lost_for: 0,
             crop: vec![0.0; INPUT_SIDE * INPUT_SIDE * 3],
             inferences: 0,
+            crop_secs: 0.0,
+            model_secs: 0.0,
         }
     }
 
     /// Model runs so far (one per tracked frame, more while searching).
     pub fn inferences(&self) -> usize {
         self.inferences
+    }
+
+    /// Seconds spent cropping and in the model so far.
+    pub fn crop_and_model_secs(&self) -> (f64, f64) {
+        (self.crop_secs, self.model_secs)
     }
 
     /// The person on `frame`, or `None` where none was found.
@@ -132,14 +141,17 @@ impl<'m> Tracker<'m> {
         if self.last_seen.is_none() || self.lost_for.is_multiple_of(self.options.search_every.max(1)) {
             candidates.extend(search_grid(frame.width, frame.height));
         }
+        // The first crop that holds a body wins: candidates go from near the last sighting to
+        // the whole frame and then smaller crops, so a person who fills the frame costs one run.
         let mut best: Option<Detection> = None;
         for roi in candidates {
             let found = self.run(frame, roi)?;
-            if best.as_ref().is_none_or(|b| found.presence > b.presence) {
+            if found.presence >= self.options.acquire_threshold && found.has_human_proportions() {
                 best = Some(found);
+                break;
             }
         }
-        match best.filter(|b| b.presence >= self.options.acquire_threshold && b.has_human_proportions()) {
+        match best {
             Some(mut found) => {
                 for _ in 0..2 {
                     let refined = self.run(frame, found.next_roi())?;
@@ -166,8 +178,12 @@ impl<'m> Tracker<'m> {
     }
 
     fn run(&mut self, frame: &Frame, roi: Roi) -> Result<Detection> {
+        let started = std::time::Instant::now();
         crop_into(frame, &roi, INPUT_SIDE, &mut self.crop);
+        let cropped = std::time::Instant::now();
         let raw = self.model.infer(&self.crop, frame.index)?;
+        self.crop_secs += (cropped - started).as_secs_f64();
+        self.model_secs += cropped.elapsed().as_secs_f64();
         self.inferences += 1;
         let side = INPUT_SIDE as f64;
         let image = raw

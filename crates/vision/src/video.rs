@@ -1,4 +1,4 @@
-//! Decoding through an ffmpeg subprocess: `ffprobe` for the stream's facts, `ffmpeg` streaming RGB
+//! Decoding through an ffmpeg subprocess: `ffprobe` for the stream's facts, `ffmpeg` streaming YUV or RGB
 //! frames at the chosen rate and working size on its stdout. A reader thread keeps a few frames
 //! ahead, so decoding overlaps inference; memory stays a few frames whatever the video's length.
 //! (A subprocess, not linked libav*: Debian's builds are GPL, and a crash stays in its process.)
@@ -25,20 +25,42 @@ pub struct VideoInfo {
     pub duration_secs: Option<f64>,
 }
 
-/// One decoded frame, RGB24, row-major, at the reader's working size.
+/// How a frame's bytes are laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PixelFormat {
+    /// Interleaved RGB, row-major (drawing, encoding).
+    Rgb24,
+    /// Planar Y, then U and V at half width and height, rounded up (what decoders produce: no
+    /// conversion of the whole frame; tracking converts only the crop it samples).
+    Yuv420p,
+}
+
+impl PixelFormat {
+    fn ffmpeg_name(self) -> &'static str {
+        match self {
+            Self::Rgb24 => "rgb24",
+            Self::Yuv420p => "yuv420p",
+        }
+    }
+
+    /// Bytes of one `width × height` frame.
+    pub fn frame_bytes(self, width: u32, height: u32) -> usize {
+        let (w, h) = (width as usize, height as usize);
+        match self {
+            Self::Rgb24 => 3 * w * h,
+            Self::Yuv420p => w * h + 2 * w.div_ceil(2) * h.div_ceil(2),
+        }
+    }
+}
+
+/// One decoded frame at the reader's working size.
 #[derive(Debug, Clone)]
 pub struct Frame {
     pub index: usize,
     pub width: u32,
     pub height: u32,
-    pub rgb: Vec<u8>,
-}
-
-impl Frame {
-    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
-        let i = 3 * (y as usize * self.width as usize + x as usize);
-        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
-    }
+    pub format: PixelFormat,
+    pub data: Vec<u8>,
 }
 
 fn parse_rate(rate: &str) -> Option<f64> {
@@ -118,7 +140,8 @@ pub struct DecodePlan {
 
 impl DecodePlan {
     /// Frames at `fps` (capped at the source's), scaled down so the long side is at most
-    /// `max_side` pixels: the pose model sees a 256-pixel crop, so more resolution only costs.
+    /// `max_side` pixels: the pose model sees a 256-pixel crop, so more resolution only costs
+    /// (scaling costs too, so the default keeps HD as it is).
     pub fn new(info: &VideoInfo, fps: f64, max_side: u32) -> Self {
         let long = info.width.max(info.height);
         let scale = (f64::from(long) / f64::from(max_side.max(64))).max(1.0);
@@ -147,12 +170,18 @@ pub struct FrameReader {
 }
 
 impl FrameReader {
-    pub fn open(path: &Path, plan: &DecodePlan) -> Result<Self> {
+    /// Starts ffmpeg on `path`; `threads` decoder and filter threads (0: ffmpeg's choice).
+    pub fn open(path: &Path, plan: &DecodePlan, format: PixelFormat, threads: usize) -> Result<Self> {
         let filter = format!("fps={},scale={}:{}:flags=area", plan.fps, plan.width, plan.height);
-        let mut child = Command::new("ffmpeg")
-            .args(["-nostdin", "-v", "error", "-i"])
+        let mut command = Command::new("ffmpeg");
+        command.args(["-nostdin", "-v", "error"]);
+        if threads > 0 {
+            command.args(["-threads", &threads.to_string(), "-filter_threads", &threads.to_string()]);
+        }
+        let mut child = command
+            .arg("-i")
             .arg(path)
-            .args(["-an", "-sn", "-vf", &filter, "-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .args(["-an", "-sn", "-vf", &filter, "-f", "rawvideo", "-pix_fmt", format.ffmpeg_name(), "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -162,12 +191,12 @@ impl FrameReader {
             return Err(VisionError::ToolMissing { tool: "ffmpeg", detail: "no pipes".into() });
         };
         let (width, height) = (plan.width, plan.height);
-        let frame_bytes = width as usize * height as usize * 3;
+        let frame_bytes = format.frame_bytes(width, height);
         let (sender, frames) = sync_channel(4);
         let reader = std::thread::spawn(move || {
             for index in 0.. {
-                let mut rgb = vec![0u8; frame_bytes];
-                match read_full(&mut stdout, &mut rgb) {
+                let mut data = vec![0u8; frame_bytes];
+                match read_full(&mut stdout, &mut data) {
                     Ok(0) => break,
                     Ok(n) if n < frame_bytes => {
                         let cut = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "a cut frame");
@@ -175,7 +204,7 @@ impl FrameReader {
                         break;
                     }
                     Ok(_) => {
-                        if sender.send(Ok(Frame { index, width, height, rgb })).is_err() {
+                        if sender.send(Ok(Frame { index, width, height, format, data })).is_err() {
                             break;
                         }
                     }
