@@ -170,6 +170,10 @@ pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, json: bool) ->
         b.inferences,
         b.inferences as f64 / b.frames.max(1) as f64
     );
+    println!(
+        "               runs: {} tracked, {} near a lost person, {} searching the frame, {} refining",
+        b.runs.tracked, b.runs.nearby, b.runs.search, b.runs.refine
+    );
     println!("  bare model   {:>7.1} frames/s", b.model_frames_per_sec);
     println!("  ratio        {:>7.3}", b.ratio);
     println!(

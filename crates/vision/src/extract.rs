@@ -59,6 +59,7 @@ pub struct Extraction {
     pub report: PlausibilityReport,
     pub timings: Timings,
     pub inferences: usize,
+    pub runs: crate::tracker::RunCounts,
 }
 
 /// Limits of human motion beyond which a frame is suspect.
@@ -122,6 +123,7 @@ pub fn extract(
     }
     let inferences = tracker.inferences();
     (timings.crop_secs, timings.model_secs) = tracker.crop_and_model_secs();
+    let runs = tracker.run_counts();
     drop(tracker);
     let decoded = detections.len();
     let with_person = detections.iter().flatten().count();
@@ -147,7 +149,7 @@ pub fn extract(
     let mut report = report;
     report.motion_frames = motion.frames();
     report.motion_fps = motion.fps().get();
-    Ok(Extraction { info, plan, motion, detections, report, timings, inferences })
+    Ok(Extraction { info, plan, motion, detections, report, timings, inferences, runs })
 }
 
 fn report(

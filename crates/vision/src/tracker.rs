@@ -6,8 +6,12 @@
 //!   refined twice from its own landmarks.
 //! * **Tracking**: each next crop comes from the previous landmarks (body centre, top point:
 //!   centre, scale, rotation), so a turning, bending or flipping person stays upright in the crop.
-//! * **Recovery**: when presence drops, crops around the last place the person was seen are tried
-//!   on every frame, and the whole-frame search every `search_every` frames.
+//! * **Recovery**: when presence drops, the predicted crop (moved and turned at the last rate)
+//!   is tried turned either way, upside down and enlarged; every `search_every` frames the whole
+//!   frame is searched too, but within a second of losing the person only a body near where
+//!   they were may continue the track, so a passer-by does not take it over.
+//! * **Continuity**: a crop's answer counts only if the body sits near the crop's centre at about
+//!   its size, and looks like a body (limb proportions).
 
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -81,6 +85,9 @@ impl Default for TrackerOptions {
     }
 }
 
+/// Frames a person must be gone before someone found anywhere may continue the track (1 s at 30 fps).
+const TAKE_OVER_FRAMES: usize = 30;
+
 pub struct Tracker<'m> {
     model: &'m mut PoseModel,
     options: TrackerOptions,
@@ -89,10 +96,33 @@ pub struct Tracker<'m> {
     /// Where the person was last seen.
     last_seen: Option<Roi>,
     lost_for: usize,
+    /// Per frame: the crop centre's motion (pixels) and turn (radians), smoothed.
+    velocity: [f64; 2],
+    turn_rate: f64,
     crop: Vec<f32>,
     inferences: usize,
     crop_secs: f64,
     model_secs: f64,
+    runs: [usize; 4],
+}
+
+/// Why the model ran: the tracked crop, crops near the last sighting, the frame-wide search,
+/// refining a found crop.
+#[derive(Debug, Clone, Copy)]
+enum RunKind {
+    Tracked,
+    Nearby,
+    Search,
+    Refine,
+}
+
+/// Model runs of a clip by why they ran.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct RunCounts {
+    pub tracked: usize,
+    pub nearby: usize,
+    pub search: usize,
+    pub refine: usize,
 }
 
 impl<'m> Tracker<'m> {
@@ -103,16 +133,25 @@ impl<'m> Tracker<'m> {
             next: None,
             last_seen: None,
             lost_for: 0,
+            velocity: [0.0; 2],
+            turn_rate: 0.0,
             crop: vec![0.0; INPUT_SIDE * INPUT_SIDE * 3],
             inferences: 0,
             crop_secs: 0.0,
             model_secs: 0.0,
+            runs: [0; 4],
         }
     }
 
     /// Model runs so far (one per tracked frame, more while searching).
     pub fn inferences(&self) -> usize {
         self.inferences
+    }
+
+    /// Model runs so far by why they ran.
+    pub fn run_counts(&self) -> RunCounts {
+        let [tracked, nearby, search, refine] = self.runs;
+        RunCounts { tracked, nearby, search, refine }
     }
 
     /// Seconds spent cropping and in the model so far.
@@ -124,38 +163,60 @@ impl<'m> Tracker<'m> {
     pub fn step(&mut self, frame: &Frame) -> Result<Option<Detection>> {
         let threshold = self.options.presence_threshold;
         if let Some(roi) = self.next {
-            let found = self.run(frame, roi)?;
-            if found.presence >= threshold {
+            let found = self.run(RunKind::Tracked, frame, roi)?;
+            if found.presence >= threshold && found.has_human_proportions() && stays_in(&found, &roi) {
                 return Ok(Some(self.accept(found)));
             }
         }
         self.next = None;
-        let mut candidates = Vec::new();
-        if let Some(seen) = self.last_seen {
-            candidates.extend([1.0, 1.4, 0.8].iter().map(|&k| Roi {
-                center: seen.center,
-                size: seen.size * k,
-                rotation: 0.0,
-            }));
+        // Near the last sighting first: the predicted crop turned either way and enlarged (a
+        // person flipping or diving turns faster than one frame's prediction), then the frame.
+        let mut local = Vec::new();
+        if let Some(seen) = self.predicted() {
+            let turns =
+                [(1.0, 0.0), (1.0, 0.5), (1.0, -0.5), (1.3, 0.0), (1.3, 1.0), (1.3, -1.0), (1.3, std::f64::consts::PI)];
+            for (k, turn) in turns {
+                local.push(Roi { center: seen.center, size: seen.size * k, rotation: seen.rotation + turn });
+            }
         }
-        if self.last_seen.is_none() || self.lost_for.is_multiple_of(self.options.search_every.max(1)) {
-            candidates.extend(search_grid(frame.width, frame.height));
+        let searching = self.last_seen.is_none() || self.lost_for.is_multiple_of(self.options.search_every.max(1));
+        let mut global = if searching { search_grid(frame.width, frame.height) } else { Vec::new() };
+        // Crops that cannot hold a body allowed to take over (see `may_take_over`) cost no run.
+        if let (Some(seen), true) = (self.predicted(), self.lost_for < TAKE_OVER_FRAMES) {
+            global.retain(|roi| {
+                (roi.center[0] - seen.center[0]).hypot(roi.center[1] - seen.center[1]) <= 0.5 * (roi.size + seen.size)
+            });
         }
-        // The first crop that holds a body wins: candidates go from near the last sighting to
-        // the whole frame and then smaller crops, so a person who fills the frame costs one run.
+        // The first crop that holds a body wins, so a person who fills the frame costs one run.
+        // Near the last sighting a tracked person's presence is enough; elsewhere the crop must
+        // pass the acquisition test, and within a second of losing someone, be near where they
+        // were (else a passer-by would take over the track).
         let mut best: Option<Detection> = None;
-        for roi in candidates {
-            let found = self.run(frame, roi)?;
-            if found.presence >= self.options.acquire_threshold && found.has_human_proportions() {
+        for roi in local {
+            let found = self.run(RunKind::Nearby, frame, roi)?;
+            if found.presence >= threshold && found.has_human_proportions() && stays_in(&found, &roi) {
                 best = Some(found);
                 break;
+            }
+        }
+        if best.is_none() {
+            for roi in global {
+                let found = self.run(RunKind::Search, frame, roi)?;
+                if found.presence >= self.options.acquire_threshold
+                    && found.has_human_proportions()
+                    && self.may_take_over(&found)
+                {
+                    best = Some(found);
+                    break;
+                }
             }
         }
         match best {
             Some(mut found) => {
                 for _ in 0..2 {
-                    let refined = self.run(frame, found.next_roi())?;
-                    if refined.presence < threshold {
+                    let roi = found.next_roi();
+                    let refined = self.run(RunKind::Refine, frame, roi)?;
+                    if refined.presence < threshold || !stays_in(&refined, &roi) {
                         break;
                     }
                     found = refined;
@@ -169,15 +230,56 @@ impl<'m> Tracker<'m> {
         }
     }
 
+    /// Where the person would be now: the last crop moved and turned at its last rate.
+    fn predicted(&self) -> Option<Roi> {
+        let seen = self.last_seen?;
+        let ahead = (self.lost_for + 1) as f64;
+        Some(Roi {
+            center: [seen.center[0] + self.velocity[0] * ahead, seen.center[1] + self.velocity[1] * ahead],
+            size: seen.size,
+            rotation: seen.rotation + self.turn_rate * ahead,
+        })
+    }
+
+    /// Whether a body found by the frame-wide search may continue the track: within half a crop of
+    /// where the person was predicted, and anywhere once they have been gone `TAKE_OVER_FRAMES`.
+    /// (Letting the radius grow with the time gone, at running speed, let a passer-by take over
+    /// the Sports2D track mid-flip; measured, not assumed.)
+    fn may_take_over(&self, found: &Detection) -> bool {
+        let Some(seen) = self.predicted() else { return true };
+        if self.lost_for >= TAKE_OVER_FRAMES {
+            return true;
+        }
+        let roi = found.next_roi();
+        let distance = (roi.center[0] - seen.center[0]).hypot(roi.center[1] - seen.center[1]);
+        distance <= 0.5 * seen.size
+    }
+
     fn accept(&mut self, found: Detection) -> Detection {
         let next = found.next_roi();
-        self.next = Some(next);
+        if let (Some(seen), 0) = (self.last_seen, self.lost_for) {
+            // Smoothed centre velocity and turn rate, for the next prediction.
+            let turn = (next.rotation - seen.rotation + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            for k in 0..2 {
+                self.velocity[k] = 0.5 * self.velocity[k] + 0.5 * (next.center[k] - seen.center[k]);
+            }
+            self.turn_rate = 0.5 * self.turn_rate + 0.5 * turn;
+        } else {
+            (self.velocity, self.turn_rate) = ([0.0; 2], 0.0);
+        }
+        self.next = Some(Roi {
+            center: [next.center[0] + self.velocity[0], next.center[1] + self.velocity[1]],
+            size: next.size,
+            rotation: next.rotation + self.turn_rate,
+        });
         self.last_seen = Some(next);
         self.lost_for = 0;
         found
     }
 
-    fn run(&mut self, frame: &Frame, roi: Roi) -> Result<Detection> {
+    fn run(&mut self, kind: RunKind, frame: &Frame, roi: Roi) -> Result<Detection> {
+        self.runs[kind as usize] += 1;
         let started = std::time::Instant::now();
         crop_into(frame, &roi, INPUT_SIDE, &mut self.crop);
         let cropped = std::time::Instant::now();
@@ -204,6 +306,15 @@ impl<'m> Tracker<'m> {
         debug_assert_eq!(raw.landmarks.len(), LANDMARKS);
         Ok(Detection { frame: frame.index, roi, presence: raw.presence, image, world })
     }
+}
+
+/// Whether the body found in crop `roi` is the one it was placed on: its centre within a quarter
+/// of the crop's side from the crop's centre, and its size within a factor 1.6 of the crop's (a body
+/// off-centre or of another size is someone else coming into view).
+fn stays_in(found: &Detection, roi: &Roi) -> bool {
+    let next = found.next_roi();
+    let near = (next.center[0] - roi.center[0]).hypot(next.center[1] - roi.center[1]) <= 0.25 * roi.size;
+    near && (roi.size / 1.6..=roi.size * 1.6).contains(&next.size)
 }
 
 /// Square crops covering a `width × height` frame at three scales, each half-overlapping.

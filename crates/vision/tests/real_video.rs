@@ -16,7 +16,7 @@ fn video(name: &str) -> PathBuf {
 }
 
 /// Extracts `name` with the lite model, checks what every clip must show, and returns the report.
-fn check_clip(name: &str) -> understudy_vision::PlausibilityReport {
+fn check_clip(name: &str, min_person_fraction: f64) -> understudy_vision::Extraction {
     let mut model = PoseModel::load(&lite_model(), 0).unwrap();
     let mut last = 0;
     let extraction = extract(&video(name), &mut model, &ExtractOptions::default(), &mut |done, _| last = done).unwrap();
@@ -24,7 +24,7 @@ fn check_clip(name: &str) -> understudy_vision::PlausibilityReport {
     eprintln!("{name}: {}", serde_json::to_string_pretty(r).unwrap());
     eprintln!("{name}: timings {:?}, {} inferences", extraction.timings, extraction.inferences);
     assert_eq!(last, r.decoded_frames, "progress reaches the last frame");
-    assert!(r.person_fraction >= 0.95, "{name}: person on {:.3} of frames", r.person_fraction);
+    assert!(r.person_fraction >= min_person_fraction, "{name}: person on {:.3} of frames", r.person_fraction);
     let motion = &extraction.motion;
     assert_eq!(motion.fps().get(), 30.0);
     // The fitted skeleton has exactly constant bones.
@@ -35,7 +35,7 @@ fn check_clip(name: &str) -> understudy_vision::PlausibilityReport {
         }
     }
 
-    extraction.report
+    extraction
 }
 
 fn retarget_within_limits(name: &str) {
@@ -65,7 +65,7 @@ fn retarget_within_limits(name: &str) {
 
 #[test]
 fn pose2sim_single_person_is_found_throughout_and_its_legs_hold_their_length() {
-    let r = check_clip("pose2sim_singleperson_cam01.mp4");
+    let r = check_clip("pose2sim_singleperson_cam01.mp4", 1.0).report;
     assert_eq!(r.frames_with_person, r.decoded_frames);
     // The lite model's world landmarks: legs within 5 % over the clip; the arms, crossing the body
     // while the person turns, vary more (their spread is in the report).
@@ -81,13 +81,13 @@ fn pose2sim_extraction_retargets_to_the_g1_within_the_quality_limits() {
 }
 
 #[test]
-fn sports2d_is_tracked_through_the_flip_and_the_report_flags_the_jump_to_the_second_person() {
-    // A man flips off a box while a woman walks past in front of it; the crop, placed from the
-    // previous landmarks, passes to her for a few frames. The report must say so.
-    let r = check_clip("sports2d_demo.mp4");
-    assert!(
-        r.warnings.iter().any(|w| w.contains("a tracking jump") || w.contains("faster than a sprinter")),
-        "{:?}",
-        r.warnings
-    );
+fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
+    // A man stands on a box, flips off it and runs right, behind a tree; a woman walks right to
+    // left in front of the box meanwhile (her hips at x < 520 px from frame 150 on, his at > 700).
+    // The lite model loses him at the top of the flip and behind the tree: 26 frames of 230.
+    let extraction = check_clip("sports2d_demo.mp4", 0.85);
+    for d in extraction.detections.iter().flatten().filter(|d| d.frame >= 150) {
+        let hip_x = 0.5 * (d.image[23][0] + d.image[24][0]);
+        assert!(hip_x > 650.0, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
+    }
 }
