@@ -46,6 +46,13 @@ fn extract_writes_a_bvh_that_reproduces_the_motion_plus_report_and_overlay() {
     let NativeMotion::Human(at_60) = read_native(&fast).unwrap() else { panic!("not human motion") };
     assert_eq!((at_60.fps().get(), at_60.frames()), (60.0, 100));
 
+    // The BVH goes on to the retargeter as it is (its joint names pick the BlazePose preset).
+    let robot = dir.path().join("walk_g1.npz");
+    let reports: serde_json::Value =
+        serde_json::from_str(&ok(&["retarget", s(&bvh), "-o", s(&robot), "--json"])).unwrap();
+    assert_eq!(reports[0]["report"]["preset"], "blazepose", "{reports}");
+    assert!(robot.is_file());
+
     let probe = std::process::Command::new("ffprobe")
         .args(["-v", "error", "-count_frames", "-show_entries", "stream=nb_read_frames,width", "-of", "csv=p=0"])
         .arg(&overlay)

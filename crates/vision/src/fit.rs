@@ -80,36 +80,37 @@ pub struct Fitted {
     pub swapped_sides: usize,
 }
 
-/// The extracted skeleton's joints: name, parent, rest offset (joint frames at rest are the world's:
-/// x forward, y left, z up, a T-pose), end site.
+/// The extracted skeleton's joints: name, parent, end site. Joint frames at rest are the world's
+/// (x forward, y left, z up, a T-pose). The tips (heels, toes, nose, fingers) are joints, not end
+/// sites: a BVH keeps joint names, not end-site names, and the retargeter finds toes by name.
 const JOINTS: [(&str, Option<usize>, bool); 27] = [
     ("pelvis", None, false),
     ("left_hip", Some(0), false),
     ("left_knee", Some(1), false),
     ("left_ankle", Some(2), false),
-    ("left_heel", Some(3), true),
-    ("left_foot_index", Some(3), true),
+    ("left_heel", Some(3), false),
+    ("left_foot_index", Some(3), false),
     ("right_hip", Some(0), false),
     ("right_knee", Some(6), false),
     ("right_ankle", Some(7), false),
-    ("right_heel", Some(8), true),
-    ("right_foot_index", Some(8), true),
+    ("right_heel", Some(8), false),
+    ("right_foot_index", Some(8), false),
     ("spine", Some(0), false),
     ("thorax", Some(11), false),
     ("neck", Some(12), false),
-    ("nose", Some(13), true),
+    ("nose", Some(13), false),
     ("left_collar", Some(12), false),
     ("left_shoulder", Some(15), false),
     ("left_elbow", Some(16), false),
     ("left_wrist", Some(17), false),
-    ("left_index", Some(18), true),
-    ("left_pinky", Some(18), true),
+    ("left_index", Some(18), false),
+    ("left_pinky", Some(18), false),
     ("right_collar", Some(12), false),
     ("right_shoulder", Some(21), false),
     ("right_elbow", Some(22), false),
     ("right_wrist", Some(23), false),
-    ("right_index", Some(24), true),
-    ("right_pinky", Some(24), true),
+    ("right_index", Some(24), false),
+    ("right_pinky", Some(24), false),
 ];
 
 /// Landmarks each joint's confidence comes from (the least visible of them).

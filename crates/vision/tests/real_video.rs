@@ -91,3 +91,8 @@ fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
         assert!(hip_x > 650.0, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
     }
 }
+
+#[test]
+fn sports2d_extraction_retargets_to_the_g1_within_the_quality_limits() {
+    retarget_within_limits("sports2d_demo.mp4");
+}
