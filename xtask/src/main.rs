@@ -113,7 +113,7 @@ fn main() -> ExitCode {
         Some("setup") => setup(args.iter().any(|a| a == "--dev"))
             .and_then(|deps| if args.iter().any(|a| a == "--pose-models") { setup_pose_models(&deps) } else { Ok(()) }),
         Some("test") => test(),
-        Some("demo") => demo(&args[1..]),
+        Some("demo") => demo(args[1..].strip_prefix(&["--".to_owned()]).unwrap_or(&args[1..])),
         _ => {
             eprintln!("usage: cargo xtask <setup [--dev] [--pose-models] | test | demo [ARGS]>");
             return ExitCode::from(2);
