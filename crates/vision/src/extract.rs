@@ -118,6 +118,7 @@ pub fn extract(
         timings.decode_wait_secs += waited.elapsed().as_secs_f64();
         let tracked = Instant::now();
         detections.push(tracker.step(&frame)?);
+        reader.recycle(frame);
         timings.tracking_secs += tracked.elapsed().as_secs_f64();
         progress(detections.len(), expected);
     }
@@ -139,14 +140,13 @@ pub fn extract(
         return Err(VisionError::NoPerson { path: video.to_path_buf(), frames: decoded });
     };
     let fitted_motion = result?;
-    let report = report(video, model.path().to_path_buf(), &plan, &detections, &fitted_motion);
+    let mut report = report(video, model.path().to_path_buf(), &plan, &detections, &fitted_motion);
     let mut motion = fitted_motion.motion;
     if (options.fps - plan.fps).abs() > 1e-9 {
         motion = motion.resample(Fps::new(options.fps)?);
     }
     timings.fit_secs = fitted.elapsed().as_secs_f64();
     timings.total_secs = start.elapsed().as_secs_f64();
-    let mut report = report;
     report.motion_frames = motion.frames();
     report.motion_fps = motion.fps().get();
     Ok(Extraction { info, plan, motion, detections, report, timings, inferences, runs })

@@ -327,25 +327,23 @@ pub fn fit(obs: &Observations<'_>, options: &FitOptions) -> Option<Result<Fitted
     let found_at: Vec<usize> = (0..obs.detections.len()).filter(|&i| obs.detections[i].is_some()).collect();
     let (&first, &last) = (found_at.first()?, found_at.last()?);
     let frames = last - first + 1;
+    // Each found frame, then the gap up to the next found one interpolated between the two.
     let mut samples: Vec<Sample> = Vec::with_capacity(frames);
     let mut found = Vec::with_capacity(frames);
-    let mut previous = first;
-    for t in first..=last {
-        match &obs.detections[t] {
-            Some(d) => {
-                samples.push(Sample::of(d));
-                found.push(true);
-                previous = t;
-            }
-            None => {
-                let next = found_at.iter().copied().find(|&n| n > t).unwrap_or(previous);
-                let s = (t - previous) as f64 / (next - previous).max(1) as f64;
-                let (Some(a), Some(b)) = (&obs.detections[previous], &obs.detections[next]) else { continue };
-                samples.push(Sample::lerp(&Sample::of(a), &Sample::of(b), s));
-                found.push(false);
-            }
-        }
+    let sample_at = |t: usize| obs.detections[t].as_ref().map(Sample::of);
+    let mut current = sample_at(first)?;
+    for pair in found_at.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let next = sample_at(b)?;
+        let gap: Vec<Sample> =
+            (a + 1..b).map(|t| Sample::lerp(&current, &next, (t - a) as f64 / (b - a) as f64)).collect();
+        samples.push(std::mem::replace(&mut current, next));
+        found.push(true);
+        found.extend(std::iter::repeat_n(false, gap.len()));
+        samples.extend(gap);
     }
+    samples.push(current);
+    found.push(true);
     let swapped_sides = unswap_sides(&mut samples);
     let dt = 1.0 / obs.fps;
     let (w, h) = (f64::from(obs.width), f64::from(obs.height));

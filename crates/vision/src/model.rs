@@ -156,15 +156,8 @@ impl PoseModel {
         let fail = |e: ort::Error| VisionError::Inference { path: self.path.clone(), frame, detail: e.to_string() };
         let input = TensorRef::from_array_view(([1usize, INPUT_SIDE, INPUT_SIDE, 3], crop)).map_err(fail)?;
         let outputs = self.session.run(ort::inputs![INPUT => input]).map_err(fail)?;
-        let read = |name: &str| -> std::result::Result<Vec<f32>, ort::Error> {
-            let (_, data) = outputs[name].try_extract_tensor::<f32>()?;
-            Ok(data.to_vec())
-        };
-        let (landmarks, presence, world) = (
-            read(LANDMARKS_OUT.0).map_err(fail)?,
-            read(PRESENCE_OUT.0).map_err(fail)?,
-            read(WORLD_OUT.0).map_err(fail)?,
-        );
+        let read = |name: &str| outputs[name].try_extract_tensor::<f32>().map(|(_, data)| data).map_err(fail);
+        let (landmarks, presence, world) = (read(LANDMARKS_OUT.0)?, read(PRESENCE_OUT.0)?, read(WORLD_OUT.0)?);
         let mut pose =
             RawPose { landmarks: [[0.0; 5]; LANDMARKS], presence: presence[0], world: [[0.0; 3]; LANDMARKS] };
         for i in 0..LANDMARKS {

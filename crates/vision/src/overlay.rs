@@ -102,6 +102,7 @@ pub fn write_overlay(video: &Path, plan: &DecodePlan, detections: &[Option<Detec
             let index = frame.index;
             draw(&mut frame, detections.get(index).and_then(Option::as_ref));
             stdin.write_all(&frame.data).map_err(|e| VisionError::io(out, format!("the encoder stopped: {e}")))?;
+            reader.recycle(frame);
         }
         Ok(())
     })();

@@ -163,6 +163,7 @@ pub struct FrameReader {
     path: PathBuf,
     child: Child,
     frames: Receiver<std::io::Result<Frame>>,
+    recycle: std::sync::mpsc::Sender<Vec<u8>>,
     reader: Option<JoinHandle<()>>,
     stderr: Option<JoinHandle<String>>,
     delivered: usize,
@@ -193,9 +194,11 @@ impl FrameReader {
         let (width, height) = (plan.width, plan.height);
         let frame_bytes = format.frame_bytes(width, height);
         let (sender, frames) = sync_channel(4);
+        let (recycle, spare) = std::sync::mpsc::channel::<Vec<u8>>();
         let reader = std::thread::spawn(move || {
             for index in 0.. {
-                let mut data = vec![0u8; frame_bytes];
+                // A buffer handed back by `recycle`, else a new one: no fresh pages per frame.
+                let mut data = spare.try_recv().unwrap_or_else(|_| vec![0u8; frame_bytes]);
                 match read_full(&mut stdout, &mut data) {
                     Ok(0) => break,
                     Ok(n) if n < frame_bytes => {
@@ -224,6 +227,7 @@ impl FrameReader {
             path: path.to_path_buf(),
             child,
             frames,
+            recycle,
             reader: Some(reader),
             stderr: Some(stderr),
             delivered: 0,
@@ -255,6 +259,11 @@ impl FrameReader {
                 }
             }
         }
+    }
+
+    /// Hands a frame's buffer back for a later frame to be read into.
+    pub fn recycle(&self, frame: Frame) {
+        let _ = self.recycle.send(frame.data);
     }
 
     /// Waits for ffmpeg; its message if it failed.
