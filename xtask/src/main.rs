@@ -145,25 +145,32 @@ fn cache_dir() -> PathBuf {
 }
 
 /// Returns the `.deps` folder, ready.
-/// ffmpeg (ffprobe checks generated videos; ffmpeg decodes them) comes from Debian's archive:
-/// installed with apt when missing and this runs as root, otherwise the setup says how.
-fn ensure_ffmpeg() -> Result<()> {
-    let present = || Command::new("ffprobe").arg("-version").output().is_ok_and(|o| o.status.success());
+/// A tool from Debian's archive, found by running `probe --version`-like `args`: installed with apt
+/// when missing and this runs as root, otherwise the setup says how.
+fn ensure_debian_package(package: &str, probe: &str, args: &[&str]) -> Result<()> {
+    let present = || Command::new(probe).args(args).output().is_ok_and(|o| o.status.success());
     if present() {
         return Ok(());
     }
     let is_root = Command::new("id").arg("-u").output().is_ok_and(|o| o.stdout.starts_with(b"0\n"));
     if !is_root {
-        return Err("ffmpeg is missing; install it with `sudo apt-get install -y ffmpeg`, then run this again".into());
+        return Err(format!(
+            "{package} is missing; install it with `sudo apt-get install -y {package}`, then run this again"
+        ));
     }
-    eprintln!("setup: installing ffmpeg from the Debian archive");
+    eprintln!("setup: installing {package} from the Debian archive");
     run(Command::new("apt-get").args(["update", "-qq"]))?;
-    run(Command::new("apt-get").args(["install", "-y", "-qq", "ffmpeg"]).env("DEBIAN_FRONTEND", "noninteractive"))?;
-    if present() { Ok(()) } else { Err("ffmpeg was installed but ffprobe does not run".into()) }
+    run(Command::new("apt-get").args(["install", "-y", "-qq", package]).env("DEBIAN_FRONTEND", "noninteractive"))?;
+    if present() { Ok(()) } else { Err(format!("{package} was installed but `{probe}` does not run")) }
 }
 
 fn setup(dev: bool) -> Result<PathBuf> {
-    ensure_ffmpeg()?;
+    // ffprobe checks generated videos; ffmpeg decodes them.
+    ensure_debian_package("ffmpeg", "ffprobe", &["-version"])?;
+    if dev {
+        // The report test screenshots the report in headless Chromium.
+        ensure_debian_package("chromium", "chromium", &["--version"])?;
+    }
     let deps = workspace_root().join(".deps");
     let wheels = [&MUJOCO_WHEEL, &MJLAB_WHEEL, &TORCH_WHEEL, &CUDA_RUNTIME_WHEEL, &CUPTI_WHEEL, &ONNXRUNTIME_WHEEL];
     let mut stamp: String = wheels.iter().map(|w| format!("{}\n", w.sha256)).collect();

@@ -1,8 +1,10 @@
-//! `understudy demo`: the built-in examples, end to end, offline. It grows as stages land; today it
-//! authors a human wave (written and read back as BVH) and retargets it onto the G1 with a quality
-//! report, authors a G1 clip from keyframes, writes it in every robot format the trainers and
-//! retargeters use, reads each file back, checks it against forward kinematics, writes the
-//! robot's MJCF, and runs a few PPO iterations on the clip, exported as ONNX and evaluated.
+//! `understudy demo`: the built-in examples, end to end, offline. It authors a G1 clip from
+//! keyframes, writes it in every robot format the trainers and retargeters use, reads each file
+//! back and checks it against forward kinematics, writes the robot's MJCF; then it writes the
+//! human clips the project authors (`examples/human/*.toml`) as BVH and runs `understudy
+//! pipeline` on `examples/demo_tasks.toml`: two tasks, five clips (one a tracking glitch the judge
+//! must reject), stitched, trained briefly, evaluated, exported, and the report in
+//! `DIR/report.html`.
 
 use std::path::Path;
 use std::time::Instant;
@@ -16,6 +18,7 @@ use crate::keyframes::KeyframeClip;
 use crate::{OutputFormat, ReadArgs, convert, input};
 
 const WAVE: &str = include_str!("../../../examples/g1_wave.toml");
+const TASKS: &str = include_str!("../../../examples/demo_tasks.toml");
 
 pub fn run(dir: &Path) -> Outcome {
     let started = Instant::now();
@@ -84,7 +87,7 @@ pub fn run(dir: &Path) -> Outcome {
     let scene = dir.join("g1_scene.xml");
     crate::robot_cmd::write_mjcf(&robot, &scene)?;
     println!("  {:<14} MJCF with actuators, floor, options, default keyframe", "g1_scene.xml");
-    learn_example(dir, &args)?;
+    pipeline_example(dir)?;
     println!();
     println!("done in {:.1} s; outputs in {}", started.elapsed().as_secs_f64(), dir.display());
     Ok(())
@@ -109,38 +112,35 @@ fn write_prompts(dir: &Path) -> Outcome {
     Ok(())
 }
 
-fn learn_example(dir: &Path, read: &ReadArgs) -> Outcome {
+/// The pipeline on the authored human clips: `DIR/inputs/*.bvh`, `DIR/tasks.toml`, and the run
+/// (its store, `tasks/`, `batch.csv` and `report.html`) in `DIR` itself.
+fn pipeline_example(dir: &Path) -> Outcome {
     println!();
-    println!("learning (a smoke run of the chain; see docs/RESULTS.md for real training):");
-    let run = dir.join("policy_run");
-    let _ = std::fs::remove_dir_all(&run);
-    crate::train_cmd::run(&crate::train_cmd::TrainArgs {
-        motion: &dir.join("wave.npz"),
-        output: &run,
-        envs: 32,
-        iterations: Some(3),
-        budget_mins: None,
-        checkpoint_every: 3,
-        env_config: None,
-        ppo_config: None,
-        threads: None,
-        read,
-    })?;
-    crate::export_cmd::run(&run, &dir.join("policy.onnx"))?;
-    crate::eval_cmd::run(&crate::eval_cmd::EvalArgs {
-        run: &run,
-        motion: None,
-        episodes: 4,
-        payload_kg: None,
-        payload_body: "right_hand",
-        clean: false,
-        json: false,
+    println!("pipeline (examples/demo_tasks.toml; a short training, see docs/RESULTS.md for real ones):");
+    let inputs = dir.join("inputs");
+    std::fs::create_dir_all(&inputs)
+        .map_err(|e| Failure::new(format!("cannot create {}: {e}", inputs.display()), "choose another -o folder"))?;
+    for (name, text) in crate::human_example::BUILT_IN {
+        let motion =
+            crate::human_example::HumanKeyframes::from_toml(text, &format!("examples/human/{name}"))?.sample()?;
+        let bvh = inputs.join(Path::new(name).with_extension("bvh"));
+        understudy_formats::bvh::write_bvh(&bvh, &motion)?;
+    }
+    let tasks = dir.join("tasks.toml");
+    std::fs::write(&tasks, TASKS)
+        .map_err(|e| Failure::new(format!("cannot write {}: {e}", tasks.display()), "choose another -o folder"))?;
+    crate::pipeline::run(&crate::pipeline::PipelineArgs {
+        tasks: &tasks,
+        output: dir,
+        shard: None,
+        overrides: crate::pipeline::Overrides::default(),
+        command: format!("understudy pipeline {} -o {}", tasks.display(), dir.display()),
     })
 }
 
 /// The authored human wave: BVH out and back in, retargeted, written as an mjlab npz.
 fn retarget_human_example(dir: &Path, robot: &Robot) -> Outcome {
-    let human = crate::human_example::wave().map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy"))?;
+    let human = crate::human_example::wave()?;
     let bvh = dir.join("human_wave.bvh");
     understudy_formats::bvh::write_bvh(&bvh, &human)?;
     let read = understudy_formats::bvh::read_bvh(&bvh, understudy_formats::bvh::BvhOptions::default())?.motion;

@@ -22,6 +22,8 @@ pub struct EvalArgs<'a> {
     pub payload_body: &'a str,
     pub clean: bool,
     pub json: bool,
+    /// Record one joint of the first episode (the one the reference moves most) for a figure.
+    pub trace: bool,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -52,6 +54,8 @@ pub struct EvalReport {
     pub success_rate: f64,
     pub errors: Errors,
     pub per_episode: Vec<EpisodeResult>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trace: Option<understudy_report::JointTrace>,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -64,7 +68,7 @@ struct Sums {
     steps: usize,
 }
 
-pub fn run(args: &EvalArgs<'_>) -> Outcome {
+pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     if args.episodes == 0 {
         return Err(Failure::new("--episodes must be at least 1", "e.g. `--episodes 16`"));
     }
@@ -98,6 +102,13 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
     let upper_count = (spec.body_count - lower_count).max(1);
     let qpos_index: Vec<usize> = robot.joints().iter().map(|j| j.qpos_index).collect();
 
+    let traced = args.trace.then(|| most_moving_joint(&reference)).flatten();
+    let mut trace = traced.map(|j| understudy_report::JointTrace {
+        joint: robot.joints()[j].name.clone(),
+        dt_secs: 1.0 / reference.fps().get(),
+        reference_rad: Vec::new(),
+        policy_rad: Vec::new(),
+    });
     let n = args.episodes;
     let mut sums = vec![Sums::default(); n];
     let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
@@ -131,6 +142,10 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
                     s.joints += qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
                         / joints.len() as f64;
                     s.steps += 1;
+                    if let (0, Some(j), Some(trace)) = (i, traced, trace.as_mut()) {
+                        trace.reference_rad.push(joints[j]);
+                        trace.policy_rad.push(qpos[qpos_index[j]]);
+                    }
                 }
                 done => {
                     let s = sums[i];
@@ -172,7 +187,28 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
             end_effector_pos_m: mean(&|e| e.end_effector_pos_m),
         },
         per_episode,
+        trace,
     };
+    Ok(report)
+}
+
+/// The joint whose reference position spans the widest range.
+fn most_moving_joint(reference: &TrackingReference) -> Option<usize> {
+    let joints = reference.joint_pos(0).len();
+    (0..joints)
+        .map(|j| {
+            let (lo, hi) = (0..reference.frames())
+                .map(|t| reference.joint_pos(t)[j])
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| (lo.min(q), hi.max(q)));
+            (j, hi - lo)
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(j, _)| j)
+}
+
+pub fn run(args: &EvalArgs<'_>) -> Outcome {
+    let report = evaluate(args)?;
+    let payload_kg = report.payload_kg;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
         return Ok(());

@@ -76,7 +76,7 @@ impl From<GenerateError> for Failure {
     }
 }
 
-fn config_path(explicit: Option<&Path>) -> Option<PathBuf> {
+pub fn config_path(explicit: Option<&Path>) -> Option<PathBuf> {
     if let Some(path) = explicit {
         return Some(path.to_path_buf());
     }
@@ -157,6 +157,30 @@ pub fn generate(args: &GenerateArgs) -> Outcome {
         return Ok(());
     }
     let Some(backend) = backend else { unreachable!("only a dry run has no backend") };
+    let total = planned.len();
+    let (summary, _) = run_batch(output, backend.as_ref(), planned, &config, args.retry_failed)?;
+    if summary.all_done() {
+        Ok(())
+    } else {
+        Err(Failure::new(
+            format!("{} of {total} jobs did not finish", summary.blocked + summary.failed + summary.unfinished),
+            format!(
+                "`understudy jobs {}` shows why; re-run the same command to resume (add --retry-failed to try failed jobs again)",
+                output.display()
+            ),
+        ))
+    }
+}
+
+/// Sends `planned` through `backend` into the job folder `output` (resuming what it already
+/// holds), with progress on stderr; returns how it went and every job the folder holds.
+pub fn run_batch(
+    output: &Path,
+    backend: &dyn understudy_generate::backend::Backend,
+    planned: Vec<Job>,
+    config: &GenerateConfig,
+    retry_failed: bool,
+) -> Result<(understudy_generate::runner::RunSummary, Vec<Job>), Failure> {
     for job in &planned {
         backend.check(job).map_err(|m| {
             Failure::new(
@@ -182,26 +206,16 @@ pub fn generate(args: &GenerateArgs) -> Outcome {
         backend.model(),
         jobs.iter().filter(|j| j.state == JobState::Pending).count()
     );
-    let options = config.run.options(args.retry_failed);
+    let options = config.run.options(retry_failed);
     let on_event = |event: &Event| eprintln!("{}", describe(event));
-    let summary = run(&store, backend.as_ref(), jobs, &options, &on_event)?;
+    let summary = run(&store, backend, jobs, &options, &on_event)?;
     let jobs = read_jobs(output)?;
     let cost: f64 = jobs.iter().map(|j| j.charged_secs).sum::<f64>() * backend.price_per_second_usd();
     eprintln!(
         "{} done, {} blocked, {} failed, {} still running; {} submissions this run; charged so far ≈ ${cost:.2}",
         summary.done, summary.blocked, summary.failed, summary.unfinished, summary.submissions
     );
-    if summary.all_done() {
-        Ok(())
-    } else {
-        Err(Failure::new(
-            format!("{} of {total} jobs did not finish", summary.blocked + summary.failed + summary.unfinished),
-            format!(
-                "`understudy jobs {}` shows why; re-run the same command to resume (add --retry-failed to try failed jobs again)",
-                output.display()
-            ),
-        ))
-    }
+    Ok((summary, jobs))
 }
 
 /// The backend and model a dry run plans for, without credentials.

@@ -22,6 +22,9 @@ pub struct Input {
 
 pub fn read(path: &Path, args: &ReadArgs) -> Result<Input, Failure> {
     let format = detect(path)?;
+    if format == Format::Keyframes {
+        return read_keyframes(path, args);
+    }
     let needs_robot = format.is_robot() || format == Format::Native;
     let robot = if needs_robot { Some(Robot::from_name(&args.robot)?) } else { None };
     let no_names: Vec<String> = Vec::new();
@@ -61,6 +64,32 @@ pub fn read(path: &Path, args: &ReadArgs) -> Result<Input, Failure> {
         }
     }
     Ok(Input { loaded, robot })
+}
+
+/// Authored keyframes: robot keyframes name their robot (`examples/g1_wave.toml`), human ones do
+/// not (`examples/human/*.toml`).
+fn read_keyframes(path: &Path, args: &ReadArgs) -> Result<Input, Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::new(format!("cannot read {}: {e}", path.display()), "check the path"))?;
+    let origin = path.display().to_string();
+    let names_robot = text.parse::<toml::Table>().is_ok_and(|t| t.contains_key("robot"));
+    let loaded = |motion| Loaded {
+        format: Format::Keyframes,
+        motion,
+        kinematics: None,
+        robot: None,
+        names_checked: false,
+        warnings: Vec::new(),
+    };
+    if names_robot {
+        let clip = crate::keyframes::KeyframeClip::from_toml(&text, &origin)?;
+        let robot = Robot::from_name(if clip.robot.is_empty() { &args.robot } else { &clip.robot })?;
+        let motion = clip.sample(&robot)?;
+        Ok(Input { loaded: loaded(AnyMotion::Robot(motion)), robot: Some(robot) })
+    } else {
+        let motion = crate::human_example::HumanKeyframes::from_toml(&text, &origin)?.sample()?;
+        Ok(Input { loaded: loaded(AnyMotion::Human(motion)), robot: None })
+    }
 }
 
 /// Largest distance between stored body positions and our forward kinematics of the same frames.

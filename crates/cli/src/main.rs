@@ -17,6 +17,7 @@ mod human_example;
 mod input;
 mod inspect;
 mod keyframes;
+mod pipeline;
 mod policy_run;
 mod retarget_cmd;
 mod robot_cmd;
@@ -219,6 +220,37 @@ enum Command {
         #[arg(short, long, default_value = "understudy-demo")]
         output: PathBuf,
     },
+    /// Prompts to policies: for each task of a tasks file, videos (generated or yours) → human
+    /// motion → robot motion → a verdict per clip → the kept clips stitched → a policy trained,
+    /// evaluated and exported; then RUN/batch.csv and RUN/report.html. Re-running resumes: every
+    /// stage is stored under the hash of its inputs, so only what changed is done again.
+    Pipeline {
+        /// The tasks TOML ([[task]] prompt, name, variations, videos, motions; [generate],
+        /// [extract], [judge], [train]; see examples/demo_tasks.toml).
+        tasks: PathBuf,
+        /// The run folder.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Only clips k with k mod N = I, and only their per-clip stages (for a Slurm array or a
+        /// Kubernetes indexed job sharing the run folder); a run without --shard finishes.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
+        /// PPO iterations per task (overrides [train] iterations).
+        #[arg(long)]
+        iterations: Option<u64>,
+        /// Environments per task (overrides [train] envs).
+        #[arg(long)]
+        envs: Option<usize>,
+        /// Evaluation episodes per task (overrides [train] eval_episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+    },
+}
+
+fn parse_shard(text: &str) -> Result<(usize, usize), String> {
+    let (i, n) = text.split_once('/').ok_or_else(|| format!("`{text}` is not I/N, e.g. 0/4"))?;
+    let parse = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{text}` is not I/N, e.g. 0/4"));
+    Ok((parse(i)?, parse(n)?))
 }
 
 #[derive(Debug, Subcommand)]
@@ -428,6 +460,7 @@ fn main() -> ExitCode {
                 payload_body: &payload_body,
                 clean,
                 json,
+                trace: false,
             })
         }
         Command::Export { run, output } => export_cmd::run(&run, &output),
@@ -450,6 +483,15 @@ fn main() -> ExitCode {
             json,
         }),
         Command::Demo { output } => demo::run(&output),
+        Command::Pipeline { tasks, output, shard, iterations, envs, episodes } => {
+            pipeline::run(&pipeline::PipelineArgs {
+                tasks: &tasks,
+                output: &output,
+                shard,
+                overrides: pipeline::Overrides { iterations, envs, eval_episodes: episodes },
+                command: std::env::args().collect::<Vec<_>>().join(" "),
+            })
+        }
         Command::Generate(args) => generate_cmd::generate(&args),
         Command::Extract(args) => extract_cmd::run(&args),
         Command::Jobs { dir, config, json } => generate_cmd::jobs(&dir, config.as_deref(), json),

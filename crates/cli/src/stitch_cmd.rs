@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use understudy_formats::any::AnyMotion;
 use understudy_motion::Fps;
-use understudy_stitch::{Clip, StitchOptions, TransitionLength, mirror, stitch, trim};
+use understudy_stitch::{Clip, MotionSequence, SeamReport, StitchOptions, TransitionLength, mirror, stitch, trim};
 
 use crate::failure::{Failure, Outcome};
 use crate::{OutputFormat, ReadArgs, convert, input};
@@ -22,7 +22,16 @@ pub struct StitchArgs<'a> {
     pub read: &'a ReadArgs,
 }
 
-pub fn run(args: StitchArgs<'_>) -> Outcome {
+/// What a stitch wrote: the sequence, its seams, and the sidecar's path and text.
+pub struct Stitched {
+    pub sequence: MotionSequence,
+    pub seams: Vec<SeamReport>,
+    pub sidecar: PathBuf,
+    pub sidecar_json: String,
+}
+
+/// Stitches the clips and writes the sequence and its `.segments.json`.
+pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
     if args.inputs.len() < 2 {
         return Err(Failure::new("stitch needs at least two clips", "pass the clips in the order they should play"));
     }
@@ -77,11 +86,17 @@ pub fn run(args: StitchArgs<'_>) -> Outcome {
     let format = args.to.or_else(|| convert::format_from_extension(args.output)).unwrap_or(OutputFormat::Npz);
     convert::write_robot(args.output, format, &sequence.motion, &robot)?;
     let sidecar = args.output.with_extension("segments.json");
-    let report = serde_json::json!({ "output": args.output, "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams });
+    // The sidecar sits beside its sequence, so it names the file, not the path it was written by.
+    let report = serde_json::json!({ "output": args.output.file_name().map(|n| n.to_string_lossy()), "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams });
     let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::new(e.to_string(), ""))?;
     understudy_formats::atomic::write_atomically(&sidecar, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    Ok(Stitched { sequence, seams, sidecar, sidecar_json: text })
+}
+
+pub fn run(args: StitchArgs<'_>) -> Outcome {
+    let Stitched { sequence, seams, sidecar, sidecar_json } = stitch_files(&args)?;
     if args.json {
-        println!("{text}");
+        println!("{sidecar_json}");
         return Ok(());
     }
     println!(

@@ -205,7 +205,7 @@ fn bvh_converts_to_native_and_back_losslessly() {
 fn the_demo_writes_every_format() {
     let dir = understudy_testdata::scratch_dir("cli_demo");
     let text = ok(&["demo", "-o", s(&dir)]);
-    for file in ["wave.csv", "wave.npz", "wave.pkl", "wave.umotion", "g1_scene.xml", "policy.onnx"] {
+    for file in ["wave.csv", "wave.npz", "wave.pkl", "wave.umotion", "g1_scene.xml", "report.html", "batch.csv"] {
         assert!(dir.join(file).is_file(), "{file} missing\n{text}");
     }
     let prompts = std::fs::read_to_string(dir.join("prompts.txt")).unwrap();
@@ -213,9 +213,18 @@ fn the_demo_writes_every_format() {
     assert_eq!(variations.len(), 3, "{prompts}");
     assert!(variations.iter().all(|v| v.contains("A person waves with the right hand.")));
     assert!(variations[0] != variations[1] && variations[1] != variations[2]);
-    let curves = std::fs::read_to_string(dir.join("policy_run/training.csv")).unwrap();
-    assert_eq!(curves.lines().count(), 1 + 3, "a header and three iterations:\n{curves}");
-    assert!(text.contains("success rate") && text.contains("body position MAE"), "{text}");
+    // The pipeline on the authored human clips: the glitch is rejected, each task trained.
+    for task in ["wave", "squat"] {
+        for file in ["sequence.npz", "policy.onnx", "eval.json"] {
+            assert!(dir.join("tasks").join(task).join(file).is_file(), "{task}/{file} missing\n{text}");
+        }
+        let curves = std::fs::read_to_string(dir.join("tasks").join(task).join("training.csv")).unwrap();
+        assert_eq!(curves.lines().count(), 1 + 20, "a header and twenty iterations:\n{curves}");
+    }
+    assert!(text.contains("[wave] judge wave_glitch            rejected: pelvis moves 24.0 m/s at frame 60"), "{text}");
+    let batch = std::fs::read_to_string(dir.join("batch.csv")).unwrap();
+    assert!(batch.contains("wave,a person waves with the right hand,3,2,0.667,"), "{batch}");
+    assert!(batch.contains("squat,a person does a bodyweight squat,2,2,1.000,"), "{batch}");
     let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&dir.join("wave.npz")), "--json"])).unwrap();
     assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
 

@@ -22,6 +22,9 @@ pub enum Format {
     AmassNpz,
     GvhmrNpz,
     Native,
+    /// Keyframes in TOML that the project authors (`examples/*.toml`); sampled by the CLI, which
+    /// knows the robot and the authored skeleton.
+    Keyframes,
 }
 
 impl Format {
@@ -34,6 +37,7 @@ impl Format {
             Self::AmassNpz => "amass-npz",
             Self::GvhmrNpz => "gvhmr-npz",
             Self::Native => "native",
+            Self::Keyframes => "keyframes",
         }
     }
 
@@ -51,6 +55,7 @@ pub fn detect(path: &Path) -> Result<Format> {
         "csv" => Ok(Format::RobotCsv),
         "pkl" | "pickle" => Ok(Format::GmrPickle),
         e if e == NATIVE_EXTENSION => Ok(Format::Native),
+        "toml" => Ok(Format::Keyframes),
         "npz" => {
             let npz = NpzIn::open(path)?;
             if npz.has("body_pos_w") {
@@ -74,7 +79,7 @@ pub fn detect(path: &Path) -> Result<Format> {
             path,
             None,
             format!("unknown extension `.{extension}`"),
-            "known: .bvh, .csv (Unitree), .npz (mjlab, AMASS, GVHMR), .pkl (GMR), .umotion (native)",
+            "known: .bvh, .csv (Unitree), .npz (mjlab, AMASS, GVHMR), .pkl (GMR), .umotion (native), .toml (authored keyframes)",
         )),
     }
 }
@@ -148,6 +153,12 @@ pub fn read_any(path: &Path, format: Format, context: &ReadContext<'_>) -> Resul
             let motion = robot_csv::read_robot_csv(path, joint_names, context.csv_fps)?;
             Ok(plain(AnyMotion::Robot(motion)))
         }
+        Format::Keyframes => Err(FormatError::new(
+            path,
+            None,
+            "keyframe TOML is sampled by the understudy command line, not read as a motion file",
+            "pass it to `understudy convert`, `retarget` or `pipeline`",
+        )),
         Format::GmrPickle => Ok(plain(AnyMotion::Robot(gmr_pickle::read_gmr_pickle(path, joint_names)?))),
         Format::MjlabNpz => {
             let read = read_mjlab_npz(path, ExpectedOrder { joints: context.joints, bodies: context.bodies })?;

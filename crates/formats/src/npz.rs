@@ -182,8 +182,11 @@ impl NpzOut {
 
 fn write_entries(file: &mut BufWriter<File>, arrays: &[(String, Entry)]) -> std::io::Result<()> {
     let mut npz = NpzWriter::new(SeekableWriter(file));
-    // Stored, like `numpy.savez`: fast to write and to memory-map.
-    let options = zip::write::FileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    // Stored, like `numpy.savez`: fast to write and to memory-map. Dated 1980-01-01 (zip's
+    // epoch) rather than now, so the same motion always gives the same bytes (and hash).
+    let options = zip::write::FileOptions::default()
+        .compression_method(zip::CompressionMethod::Stored)
+        .last_modified_time(zip::DateTime::default());
     for (key, entry) in arrays {
         match entry {
             Entry::F32(shape, data) => {

@@ -1,6 +1,6 @@
 //! Human motion → robot motion: keypoints, chain scaling, two-stage IK, ground alignment, report.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use understudy_motion::{HumanMotion, MotionError, Quat, RobotMotion, Skeleton, Vec3};
 use understudy_robot::{Kinematics, Robot};
 
@@ -42,7 +42,7 @@ impl RetargetError {
 }
 
 /// Quality measures of one retargeted clip (see `shared/reference/retargeting.md`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct QualityReport {
     pub preset: String,
     pub frames: usize,
@@ -79,7 +79,7 @@ pub struct QualityReport {
     pub self_collisions: Vec<SelfCollision>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SelfCollision {
     pub bodies: [String; 2],
     /// The first frame the pair touches in.
@@ -88,7 +88,7 @@ pub struct SelfCollision {
     pub max_depth_m: f64,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct KeypointError {
     pub keypoint: String,
     pub mean_m: f64,

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use understudy_motion::{Fps, HumanMotion};
 
 use crate::fit::{BoneSpread, FitOptions, Fitted, Observations, fit, percentile};
@@ -66,7 +66,7 @@ pub struct Extraction {
 pub const MAX_ROOT_SPEED_M_PER_S: f64 = 10.0;
 pub const MAX_JOINT_SPEED_M_PER_S: f64 = 25.0;
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PlausibilityReport {
     pub video: PathBuf,
     pub model: PathBuf,

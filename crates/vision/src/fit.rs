@@ -59,7 +59,7 @@ pub struct Observations<'a> {
 }
 
 /// Measured (not fitted) length statistics of one bone over the clip.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct BoneSpread {
     pub bone: String,
     pub median_m: f64,

@@ -1,0 +1,221 @@
+//! What a run leaves for its users: each task's files copied out of the store into
+//! `RUN/tasks/TASK/`, and the run's batch table and report. Every file is written whole or not at
+//! all (a temporary file, then a rename).
+
+use std::path::{Path, PathBuf};
+
+use understudy_formats::any::AnyMotion;
+use understudy_formats::atomic::write_atomically;
+use understudy_report::{CurvePoint, RunReport, SeamRow, SequenceReport, TrainingReport};
+
+use super::StitchResult;
+use crate::failure::Failure;
+use crate::{OutputFormat, ReadArgs, convert, input};
+
+pub const SEQUENCE_FILE: &str = "sequence.npz";
+pub const SEGMENTS_FILE: &str = "sequence.segments.json";
+pub const EVAL_FILE: &str = "eval.json";
+pub const POLICY_FILE: &str = "policy.onnx";
+
+fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| Failure::new(format!("cannot create {}: {e}", parent.display()), "check the run folder"))?;
+    }
+    Ok(write_atomically(path, |w| std::io::Write::write_all(w, bytes))?)
+}
+
+fn copy(from: &Path, to: &Path) -> Result<(), Failure> {
+    let bytes = std::fs::read(from)
+        .map_err(|e| Failure::new(format!("cannot read {}: {e}", from.display()), "re-run the pipeline"))?;
+    write_bytes(to, &bytes)
+}
+
+fn relative(path: &Path, base: &Path) -> String {
+    path.strip_prefix(base).unwrap_or(path).display().to_string()
+}
+
+fn mjlab_fps() -> Result<understudy_motion::Fps, Failure> {
+    understudy_motion::Fps::new(convert::MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))
+}
+
+fn read_robot(
+    path: &Path,
+    read: &ReadArgs,
+) -> Result<(understudy_motion::RobotMotion, understudy_robot::Robot), Failure> {
+    let input = input::read(path, read)?;
+    match (input.loaded.motion, input.robot) {
+        (AnyMotion::Robot(m), Some(robot)) => Ok((m, robot)),
+        _ => Err(Failure::new(format!("{} holds no robot motion", path.display()), "this is a bug in understudy")),
+    }
+}
+
+/// The kept clips into one sequence (`sequence.npz` at 50 fps, mjlab's format, and its
+/// `sequence.segments.json`); one kept clip is the sequence by itself.
+pub fn stitch_sequence(
+    dir: &Path,
+    kept: &[&PathBuf],
+    transition_secs: &str,
+    read: &ReadArgs,
+) -> Result<StitchResult, Failure> {
+    let output = dir.join(SEQUENCE_FILE);
+    if let [only] = kept {
+        let (motion, robot) = read_robot(only, read)?;
+        let motion = motion.resample(mjlab_fps()?);
+        convert::write_robot(&output, OutputFormat::Npz, &motion, &robot)?;
+        return Ok(StitchResult {
+            sequence: SequenceReport {
+                frames: motion.frames(),
+                fps: motion.fps().get(),
+                duration_secs: motion.duration_secs(),
+                seams: Vec::new(),
+            },
+        });
+    }
+    let inputs: Vec<PathBuf> = kept.iter().map(|p| (*p).clone()).collect();
+    let stitched = crate::stitch_cmd::stitch_files(&crate::stitch_cmd::StitchArgs {
+        inputs: &inputs,
+        output: &output,
+        to: Some(OutputFormat::Npz),
+        transition_secs,
+        from: &[],
+        until: &[],
+        mirror: &[],
+        fps: Some(convert::MJLAB_FPS),
+        json: false,
+        read,
+    })?;
+    let motion = &stitched.sequence.motion;
+    Ok(StitchResult {
+        sequence: SequenceReport {
+            frames: motion.frames(),
+            fps: motion.fps().get(),
+            duration_secs: motion.duration_secs(),
+            seams: stitched
+                .seams
+                .iter()
+                .map(|s| SeamRow {
+                    from: s.from.clone(),
+                    to: s.to.clone(),
+                    transition_secs: s.transition_secs,
+                    max_speed_to_limit: s.max_speed_to_limit,
+                    limits_respected: s.limits_respected,
+                })
+                .collect(),
+        },
+    })
+}
+
+/// Every clip's robot motion as an mjlab npz: `clips/NAME.npz` when kept, `clips/rejected/NAME.npz`
+/// otherwise; returns each clip's file relative to the run folder.
+pub fn write_clips<'a>(
+    task_dir: &Path,
+    run_dir: &Path,
+    clips: impl Iterator<Item = (&'a String, Option<&'a Path>, bool)>,
+    read: &ReadArgs,
+) -> Result<Vec<Option<String>>, Failure> {
+    let mut links = Vec::new();
+    for (name, robot_motion, kept) in clips {
+        let Some(path) = robot_motion else {
+            links.push(None);
+            continue;
+        };
+        let folder = if kept { task_dir.join("clips") } else { task_dir.join("clips").join("rejected") };
+        let out = folder.join(format!("{name}.npz"));
+        let (motion, robot) = read_robot(path, read)?;
+        std::fs::create_dir_all(&folder)
+            .map_err(|e| Failure::new(format!("cannot create {}: {e}", folder.display()), "check the run folder"))?;
+        convert::write_robot(&out, OutputFormat::Npz, &motion.resample(mjlab_fps()?), &robot)?;
+        links.push(Some(relative(&out, run_dir)));
+    }
+    Ok(links)
+}
+
+/// The training curve from the run's `training.csv`.
+pub fn training_report(train_dir: &Path, envs: usize) -> Result<TrainingReport, Failure> {
+    let path = train_dir.join(crate::policy_run::CURVES_FILE);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| Failure::new(format!("cannot read {}: {e}", path.display()), "re-run the pipeline"))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name);
+    let (iteration, samples, reward, length, body) = (
+        column("iteration"),
+        column("samples"),
+        column("mean_step_reward"),
+        column("episode_length"),
+        column("body_pos_error_m"),
+    );
+    let mut report = TrainingReport { envs, ..TrainingReport::default() };
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let get = |c: Option<usize>| c.and_then(|c| cells.get(c)).and_then(|v| v.parse::<f64>().ok());
+        let Some(i) = get(iteration) else { continue };
+        report.iterations = i as u64;
+        report.samples = get(samples).unwrap_or(0.0) as u64;
+        report.curve.push(CurvePoint {
+            iteration: i as u64,
+            mean_step_reward: get(reward).unwrap_or(f64::NAN),
+            episode_length: get(length),
+            body_pos_error_m: get(body),
+        });
+    }
+    Ok(report)
+}
+
+/// Copies the task's results out of the store; returns (label, path relative to the run folder).
+pub fn publish_task(
+    task_dir: &Path,
+    stitch_dir: &Path,
+    train_dir: &Path,
+    eval_dir: &Path,
+    export_dir: &Path,
+    run_dir: &Path,
+) -> Result<Vec<(String, String)>, Failure> {
+    let files = [
+        ("sequence (mjlab npz)", stitch_dir.join(SEQUENCE_FILE), SEQUENCE_FILE),
+        ("segments", stitch_dir.join(SEGMENTS_FILE), SEGMENTS_FILE),
+        ("policy (ONNX)", export_dir.join(POLICY_FILE), POLICY_FILE),
+        ("evaluation", eval_dir.join(EVAL_FILE), EVAL_FILE),
+        ("training curve", train_dir.join(crate::policy_run::CURVES_FILE), crate::policy_run::CURVES_FILE),
+    ];
+    let mut links = Vec::new();
+    for (label, from, name) in files {
+        if !from.is_file() {
+            continue;
+        }
+        let to = task_dir.join(name);
+        copy(&from, &to)?;
+        links.push((label.to_owned(), relative(&to, run_dir)));
+    }
+    links.push(("training run".into(), relative(train_dir, run_dir)));
+    Ok(links)
+}
+
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n']) { format!("\"{}\"", text.replace('"', "\"\"")) } else { text.to_owned() }
+}
+
+/// `batch.csv` (per prompt: clips, kept, share, reasons), `report.json` and `report.html`.
+pub fn write_run_files(run_dir: &Path, report: &RunReport) -> Result<(), Failure> {
+    let mut csv = String::from("task,prompt,clips,kept,plausible_share,rejected\n");
+    for task in &report.tasks {
+        let reasons: Vec<String> =
+            task.clips.iter().filter(|c| !c.kept).map(|c| format!("{}: {}", c.name, c.reasons.join("; "))).collect();
+        csv.push_str(&format!(
+            "{},{},{},{},{:.3},{}\n",
+            csv_field(&task.name),
+            csv_field(&task.prompt),
+            task.clips.len(),
+            task.kept(),
+            task.kept() as f64 / task.clips.len().max(1) as f64,
+            csv_field(&reasons.join(" | "))
+        ));
+    }
+    write_bytes(&run_dir.join("batch.csv"), csv.as_bytes())?;
+    let json = serde_json::to_string_pretty(report).map_err(|e| Failure::new(e.to_string(), ""))?;
+    write_bytes(&run_dir.join("report.json"), json.as_bytes())?;
+    let html = understudy_report::render_html(report)
+        .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy"))?;
+    write_bytes(&run_dir.join("report.html"), html.as_bytes())
+}
