@@ -9,13 +9,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use understudy_learn::{IterationStats, TchActorCritic, Trainer, VecEnv};
-use understudy_track::TrackingReference;
+use understudy_track::{EnvSnapshot, TrackingReference};
 
 use crate::ReadArgs;
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{
-    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, checkpoint_dir, checkpoints, control_fps, env_config_file,
-    latest_checkpoint, load_motion, new_trainer, ppo_config_file, sha256_file, tracking_env, write_text,
+    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, TrackingTask, checkpoint_dir, checkpoints, control_fps,
+    env_config_file, latest_checkpoint, load_motion, new_trainer, ppo_config_file, sha256_file, tracking_env,
+    write_text,
 };
 
 /// Checkpoints kept besides the newest.
@@ -92,6 +93,27 @@ fn curve_row(s: &IterationStats, wall_secs: f64, steps: usize) -> String {
         format!("{:.4}", s.update_time.as_secs_f64()),
     ]
     .join(",")
+}
+
+/// Puts the environments back as `checkpoint` saved them (checkpoints of older versions hold none:
+/// their episodes start afresh).
+fn restore_environment(env: &mut TrackingTask, checkpoint: &Path) -> Outcome {
+    let path = checkpoint.join(ENV_STATE_FILE);
+    let Ok(bytes) = std::fs::read(&path) else {
+        println!(
+            "note: {} holds no environment state; the episodes start afresh, so this run will differ from an uninterrupted one",
+            checkpoint.display()
+        );
+        return Ok(());
+    };
+    let snapshot: EnvSnapshot = serde_json::from_slice(&bytes).map_err(|e| {
+        Failure::new(
+            format!("{}: {e}", path.display()),
+            "the checkpoint is damaged; delete it to resume from the one before",
+        )
+    })?;
+    env.env.restore(&snapshot)?;
+    Ok(())
 }
 
 /// The curve rows up to `iteration` (a resumed run drops the rows after its checkpoint), and the
@@ -171,6 +193,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     let mut start_iteration = 0;
     if let Some((iteration, checkpoint)) = latest_checkpoint(&run.dir) {
         trainer.resume(&checkpoint)?;
+        restore_environment(&mut env, &checkpoint)?;
         start_iteration = iteration;
     }
     let target = args.iterations.unwrap_or(if args.budget_mins.is_some() { u64::MAX } else { 1000 });
@@ -243,7 +266,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         let stop = done_by_count || done_by_budget || interrupted;
         write_curves(&curves_path, &rows)?;
         if stop || stats.iteration.is_multiple_of(args.checkpoint_every) {
-            save(&trainer, &run.dir, stats.iteration)?;
+            save(&trainer, &env, &run.dir, stats.iteration)?;
             last_saved = stats.iteration;
         }
         if stop {
@@ -279,9 +302,14 @@ fn write_curves(path: &Path, rows: &[String]) -> Outcome {
     write_text(path, &text)
 }
 
+/// The environments' state beside the learner's in each checkpoint, so a resumed run continues
+/// the episodes in progress and matches an uninterrupted one bit for bit.
+const ENV_STATE_FILE: &str = "env.json";
+
 /// A checkpoint, then the older ones pruned.
-fn save(trainer: &Trainer<TchActorCritic>, run: &Path, iteration: u64) -> Outcome {
-    trainer.save(&checkpoint_dir(run, iteration))?;
+fn save(trainer: &Trainer<TchActorCritic>, env: &TrackingTask, run: &Path, iteration: u64) -> Outcome {
+    let state = serde_json::to_vec(&env.env.snapshot()).map_err(|e| Failure::new(e.to_string(), ""))?;
+    trainer.save_with(&checkpoint_dir(run, iteration), &[(ENV_STATE_FILE, &state)])?;
     let all = checkpoints(run);
     for (_, old) in all.iter().take(all.len().saturating_sub(1 + KEEP_OLDER_CHECKPOINTS)) {
         let _ = std::fs::remove_dir_all(old);

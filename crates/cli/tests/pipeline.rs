@@ -145,9 +145,8 @@ fn killed_at_random_stages_the_pipeline_resumes_to_identical_artefacts() {
     });
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let run = scratch_dir("cli-pipeline-killed").join("run");
-    // First inside the first training, once it has a checkpoint (it writes one every iteration:
-    // the pipeline must not resume from it, see `pipeline::task_stages`); then at a random stage
-    // line, a random moment later.
+    // First inside the first training, once it has a checkpoint (it writes one every iteration),
+    // so the next run resumes the training; then at a random stage line, a random moment later.
     let first_training = stage_lines(stdout).iter().position(|l| l.contains("] train") && l.ends_with('…')).unwrap();
     let targets = [(first_training, None), (rng.gen_range(0..stages), Some(rng.gen_range(0..400)))];
     let mut kills = Vec::new();
@@ -199,7 +198,9 @@ fn killed_at_random_stages_the_pipeline_resumes_to_identical_artefacts() {
     let resumed = finish(tasks, &run);
     let context = format!("seed {seed} (UNDERSTUDY_KILL_SEED reproduces it), killed {kills:?}\n{resumed}");
     assert_eq!(artefacts(&run), expected, "{context}");
-    assert!(!resumed_training && !resumed.contains("resuming from iteration"), "{context}");
+    // The first kill came after a checkpoint: a later run resumed from it (and still matched).
+    resumed_training |= resumed.contains("\nresuming from iteration");
+    assert!(resumed_training, "no run resumed the interrupted training: {context}");
     println!("seed {seed}: killed {kills:?}");
 
     // A run with nothing changed does no stage again.

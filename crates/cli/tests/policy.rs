@@ -26,9 +26,11 @@ fn curve_iterations(run: &Path) -> Vec<u64> {
 #[test]
 fn train_resume_export_and_eval_a_tracking_policy() {
     let dir = tempfile::tempdir().unwrap();
-    let demo = dir.path().join("demo");
-    ok(&["demo", "-o", s(&demo)]);
-    let motion = demo.join("wave.npz");
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
+    let motion = dir.path().join("wave.npz");
+    ok(&["convert", s(&examples.join("g1_wave.toml")), "-o", s(&motion)]);
+    let other = dir.path().join("human_wave_g1.npz");
+    ok(&["retarget", s(&examples.join("human/wave_a.toml")), "-o", s(&other)]);
     let ppo = dir.path().join("ppo.toml");
     std::fs::write(&ppo, "steps_per_env = 4\nepochs = 1\nminibatches = 2\nactor_hidden = [32]\ncritic_hidden = [32]\n")
         .unwrap();
@@ -50,8 +52,32 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     assert_eq!(curve_iterations(&run), vec![1, 2, 3]);
     assert!(!run.join("checkpoints/iter_000001").exists() && run.join("checkpoints/iter_000003").is_dir());
 
+    // Resuming continues the environments' episodes too: the same policy and curve, bit for bit,
+    // as three iterations in one go.
+    let straight = dir.path().join("straight");
+    let mut args = vec!["train", s(&motion), "-o", s(&straight), "--iterations", "3"];
+    args.extend(common);
+    ok(&args);
+    let weights = |run: &Path| std::fs::read(run.join("checkpoints/iter_000003/policy.safetensors")).unwrap();
+    assert!(weights(&run) == weights(&straight), "a resumed run's policy differs from an uninterrupted one's");
+    let learning = |run: &Path| -> Vec<String> {
+        // Everything but the wall-clock columns (wall_secs and the timings at the end).
+        let text = std::fs::read_to_string(run.join("training.csv")).unwrap();
+        text.lines()
+            .map(|l| {
+                l.split(',')
+                    .enumerate()
+                    .filter(|(i, _)| *i != 2 && *i < 16)
+                    .map(|(_, v)| v)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect()
+    };
+    assert_eq!(learning(&run), learning(&straight));
+
     // Another motion into the same run folder is refused.
-    let out = understudy(&["train", s(&demo.join("human_wave_g1.npz")), "-o", s(&run)]);
+    let out = understudy(&["train", s(&other), "-o", s(&run)]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("not on this motion") && stderr.contains("hint:"), "{stderr}");
 
@@ -128,9 +154,8 @@ fn train_resume_export_and_eval_a_tracking_policy() {
 #[test]
 fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
     let dir = tempfile::tempdir().unwrap();
-    let demo = dir.path().join("demo");
-    ok(&["demo", "-o", s(&demo)]);
-    let wave = demo.join("wave.npz");
+    // The keyframed wave is read as it is: any motion file will do, authored keyframes included.
+    let wave = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/g1_wave.toml");
     let sequence = dir.path().join("twice.npz");
     ok(&["stitch", s(&wave), s(&wave), "-o", s(&sequence)]);
     let run = dir.path().join("run");

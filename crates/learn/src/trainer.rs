@@ -351,9 +351,18 @@ impl<B: ActorCritic> Trainer<B> {
     /// Writes `dir/policy.safetensors` and `dir/trainer.json`. The folder appears whole or not at
     /// all: it is written beside as `dir.partial`, then renamed.
     pub fn save(&self, dir: &Path) -> Result<(), LearnError> {
+        self.save_with(dir, &[])
+    }
+
+    /// [`Self::save`], with more files in the folder (`(name, bytes)`: the environment's state,
+    /// which the learner does not know).
+    pub fn save_with(&self, dir: &Path, extra: &[(&str, &[u8])]) -> Result<(), LearnError> {
         let partial = dir.with_extension("partial");
         let _ = fs::remove_dir_all(&partial);
         fs::create_dir_all(&partial).map_err(|e| LearnError::io(&partial, e))?;
+        for (name, bytes) in extra {
+            fs::write(partial.join(name), bytes).map_err(|e| LearnError::io(&partial, e))?;
+        }
         self.backend.save(&partial.join(POLICY_FILE))?;
         let state = serde_json::to_string_pretty(&self.state).map_err(|e| LearnError::io(dir, e))?;
         fs::write(partial.join(STATE_FILE), state).map_err(|e| LearnError::io(&partial, e))?;

@@ -84,6 +84,22 @@ pub fn plausible_share(tasks: &[TaskReport]) -> Result<String, FigureError> {
     bars("plausible share", "plausible robot motion per prompt", "% of clips kept", 110.0, &items)
 }
 
+/// Per task, the evaluated policy's success rate (tasks without a policy show none).
+pub fn policy_success(tasks: &[TaskReport]) -> Result<Option<String>, FigureError> {
+    let items: Vec<_> = tasks
+        .iter()
+        .filter_map(|t| {
+            let e = t.evaluation.as_ref()?;
+            let share = 100.0 * e.success_rate;
+            Some((t.name.clone(), share, KEPT, format!("{share:.0} % · {:.3} m", e.body_pos_m)))
+        })
+        .collect();
+    if items.is_empty() {
+        return Ok(None);
+    }
+    bars("policy success", "policies: success rate (and body position error)", "% of episodes", 110.0, &items).map(Some)
+}
+
 /// Mean keypoint error of each clip's retargeting; rejected clips in red.
 pub fn retarget_errors(task: &TaskReport) -> Result<Option<String>, FigureError> {
     let items: Vec<_> = task

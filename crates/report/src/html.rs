@@ -58,6 +58,10 @@ pub fn render_html(report: &RunReport) -> Result<String, FigureError> {
     for note in &report.notes {
         let _ = writeln!(out, "<p class=\"meta\">{}</p>", escape(note));
     }
+    if !report.tasks_toml.is_empty() {
+        let _ =
+            writeln!(out, "<details><summary>tasks file</summary><pre>{}</pre></details>", escape(&report.tasks_toml));
+    }
     batch(&mut out, report)?;
     for task in &report.tasks {
         task_section(&mut out, task)?;
@@ -89,6 +93,9 @@ fn batch(out: &mut String, report: &RunReport) -> Result<(), FigureError> {
     }
     out.push_str("</table>\n");
     figure(out, "plausible-share", &figures::plausible_share(&report.tasks)?);
+    if let Some(svg) = figures::policy_success(&report.tasks)? {
+        figure(out, "policy-success", &svg);
+    }
     Ok(())
 }
 
@@ -215,6 +222,7 @@ mod tests {
         };
         RunReport {
             title: "understudy run <demo>".into(),
+            tasks_toml: "[[task]]\nprompt = \"<wave>\"\n".into(),
             robot: "g1".into(),
             tasks: vec![TaskReport {
                 name: "wave".into(),
@@ -252,11 +260,12 @@ mod tests {
     #[test]
     fn the_page_holds_every_figure_and_escapes_text() {
         let html = render_html(&sample()).unwrap();
-        for name in ["plausible-share", "retarget-errors", "training", "joint-trace"] {
+        for name in ["plausible-share", "policy-success", "retarget-errors", "training", "joint-trace"] {
             assert!(html.contains(&format!("data-figure=\"{name}\"><svg")), "{name} missing");
         }
         assert!(html.contains("understudy run &lt;demo&gt;"));
         assert!(html.contains("waves &amp; smiles"));
+        assert!(html.contains("<pre>[[task]]\nprompt = &quot;&lt;wave&gt;&quot;\n</pre>"));
         // The batch row: 2 of 3 kept, and why the third was not.
         assert!(html.contains("<td class=\"num\">3</td><td class=\"num\">2</td><td class=\"num\">67 %</td>"));
         assert!(html.contains("c: pelvis reaches 24.0 m/s"));

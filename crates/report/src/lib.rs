@@ -21,8 +21,9 @@ pub struct RunReport {
     pub title: String,
     /// The command line that made the run.
     pub command: String,
-    /// The tasks file, as given.
+    /// The tasks file, as given, and its text.
     pub tasks_file: String,
+    pub tasks_toml: String,
     pub robot: String,
     /// Wall-clock seconds of the run that wrote the report (stages done earlier count zero).
     pub wall_secs: f64,

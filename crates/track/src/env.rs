@@ -30,8 +30,11 @@ use crate::sampler::StartSampler;
 use crate::task::{RootRelative, Snapshot, TaskSpec};
 use crate::{TrackError, randomize};
 
+mod snapshot;
+pub use snapshot::EnvSnapshot;
+
 /// Why an episode failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Failure {
     AnchorHeight,
     AnchorTilt,
@@ -42,14 +45,14 @@ pub enum Failure {
 }
 
 /// Why an episode stopped without failing (the value of its last state should be bootstrapped).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Truncation {
     TimeLimit,
     EndOfReference,
 }
 
 /// An instance's status after a step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Done {
     Running,
     Terminated(Failure),
@@ -63,7 +66,7 @@ impl Done {
 }
 
 /// A finished episode.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeRecord {
     pub env: usize,
     pub start_frame: usize,

@@ -31,7 +31,7 @@ pub use config::{
     BeyondMimicReward, EnvConfig, InitNoise, NoiseConfig, ObservationSet, Payload, Push, Randomization, RewardSet,
     RootFrame, Sampling, SeedReward, Termination,
 };
-pub use env::{Done, EpisodeRecord, Failure, METRICS, PhaseTimes, TrackingEnv, Truncation};
+pub use env::{Done, EnvSnapshot, EpisodeRecord, Failure, METRICS, PhaseTimes, TrackingEnv, Truncation};
 pub use error::TrackError;
 pub use observation::{ObsContext, ObsTerm, ObservationLayout};
 pub use randomize::damping_ratio_for_restitution;

@@ -15,6 +15,16 @@ struct Bin {
     end: usize,
 }
 
+/// The part of a [`StartSampler`] that changes as episodes fail.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct SamplerState {
+    failure_ema: Vec<f64>,
+    pending: Vec<f64>,
+    cumulative: Vec<f64>,
+    started: Vec<u64>,
+    failed: Vec<u64>,
+}
+
 #[derive(Debug, Clone)]
 pub struct StartSampler {
     config: Sampling,
@@ -58,6 +68,33 @@ impl StartSampler {
         };
         sampler.refresh();
         sampler
+    }
+
+    /// What the sampler has learned (failure rates and counts), for a checkpoint.
+    pub(crate) fn learned(&self) -> SamplerState {
+        SamplerState {
+            failure_ema: self.failure_ema.clone(),
+            pending: self.pending.clone(),
+            cumulative: self.cumulative.clone(),
+            started: self.started.clone(),
+            failed: self.failed.clone(),
+        }
+    }
+
+    /// Puts back what [`Self::learned`] returned; the bins must be this sampler's.
+    pub(crate) fn restore(&mut self, state: SamplerState) -> Result<(), String> {
+        let bins = self.bins.len();
+        let clips = self.clip_names.len();
+        if [state.failure_ema.len(), state.pending.len(), state.cumulative.len()] != [bins; 3]
+            || [state.started.len(), state.failed.len()] != [clips; 2]
+        {
+            return Err(format!(
+                "the saved sampler has other bins or clips than this reference's {bins} bins, {clips} clips"
+            ));
+        }
+        (self.failure_ema, self.pending, self.cumulative, self.started, self.failed) =
+            (state.failure_ema, state.pending, state.cumulative, state.started, state.failed);
+        Ok(())
     }
 
     pub fn bin_count(&self) -> usize {

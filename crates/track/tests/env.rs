@@ -383,3 +383,52 @@ fn config_mistakes_are_named_errors() {
     let e = TrackingEnv::new(&robot, slow, EnvConfig::default(), 1).err().unwrap();
     assert!(e.to_string().contains("30 fps") && e.to_string().contains("50 Hz"), "{e}");
 }
+
+#[test]
+fn a_restored_snapshot_steps_exactly_as_the_environment_it_was_taken_from() {
+    let robot = g1();
+    let reference = standing(&robot, 4.0);
+    // Everything random on: start noise, observation noise, randomized models, frequent pushes,
+    // adaptive start sampling.
+    let mut config = EnvConfig::beyond_mimic();
+    if let Some(push) = config.randomization.push.as_mut() {
+        push.interval_secs = [0.1, 0.3];
+    }
+    let n = 3;
+    let mut original = TrackingEnv::new(&robot, reference.clone(), config.clone(), n).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut actions = || -> Vec<f32> { (0..n * 29).map(|_| rng.gen_range(-1.0..1.0)).collect() };
+    for _ in 0..37 {
+        original.step(&actions());
+    }
+    let snapshot = original.snapshot();
+    // Through JSON, as a checkpoint stores it (serde_json's `float_roundtrip` parses every
+    // number back to the same bits).
+    let snapshot: understudy_track::EnvSnapshot =
+        serde_json::from_str(&serde_json::to_string(&snapshot).unwrap()).unwrap();
+    let mut restored = TrackingEnv::new(&robot, reference.clone(), config.clone(), n).unwrap();
+    assert_ne!(restored.actor_obs(), original.actor_obs());
+    restored.restore(&snapshot).unwrap();
+    assert_eq!(restored.actor_obs(), original.actor_obs());
+    let mut ended = 0;
+    for step in 0..150 {
+        let a = actions();
+        original.step(&a);
+        restored.step(&a);
+        assert_eq!(restored.dones(), original.dones(), "step {step}");
+        assert_eq!(restored.rewards(), original.rewards(), "step {step}");
+        assert_eq!(restored.actor_obs(), original.actor_obs(), "step {step}");
+        assert_eq!(restored.critic_obs(), original.critic_obs(), "step {step}");
+        for i in 0..n {
+            assert_eq!(restored.qpos(i), original.qpos(i), "step {step}, instance {i}");
+        }
+        ended += original.dones().iter().filter(|d| d.is_done()).count();
+    }
+    assert!(ended > 0, "the comparison must cross resets (new starts drawn, new noise)");
+    assert_eq!(restored.take_finished_episodes(), original.take_finished_episodes());
+
+    // Another instance count is refused, with the reason.
+    let mut other = TrackingEnv::new(&robot, reference, config, n + 1).unwrap();
+    let err = other.restore(&snapshot).unwrap_err();
+    assert!(err.to_string().contains("3 instances"), "{err}");
+}

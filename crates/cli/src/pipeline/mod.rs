@@ -4,7 +4,8 @@
 //!
 //! Every stage's result lives in `RUN/store/` under the hash of its inputs ([`store`]), so a
 //! re-run — after a kill, a crash, or an edit of the tasks file — redoes only what changed and
-//! what was interrupted, and gives the same files as a run that was never stopped. What users read is copied to
+//! what was interrupted (a training from its last checkpoint), and gives the same files as a run
+//! that was never stopped. What users read is copied to
 //! `RUN/tasks/TASK/` (clips, `sequence.npz` for mjlab, `policy.onnx`, `eval.json`), with
 //! `RUN/batch.csv`, `RUN/report.json` and `RUN/report.html` beside.
 
@@ -68,6 +69,8 @@ struct Clip {
 struct ExtractResult {
     failure: Option<String>,
     report: Option<PlausibilityReport>,
+    /// Why the overlay video could not be written (the motion is kept all the same).
+    overlay_failure: Option<String>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -85,10 +88,13 @@ struct ClipOutcome {
     clip: Clip,
     video: Option<PlausibilityReport>,
     retargeted: Option<(PathBuf, RetargetResult)>,
+    /// The video with the landmarks and skeleton drawn, for clips from video.
+    overlay: Option<PathBuf>,
     reasons: Vec<String>,
 }
 
 const HUMAN_FILE: &str = "human.umotion";
+const OVERLAY_FILE: &str = "overlay.mp4";
 
 fn say(task: &str, what: &str, detail: &str) {
     println!("[{task}] {what:<28} {detail}");
@@ -146,6 +152,7 @@ pub fn run(args: &PipelineArgs<'_>) -> Outcome {
         title: format!("understudy run: {}", args.tasks.display()),
         command: args.command.clone(),
         tasks_file: args.tasks.display().to_string(),
+        tasks_toml: std::fs::read_to_string(args.tasks).unwrap_or_default(),
         robot: robot.name().to_owned(),
         ..RunReport::default()
     };
@@ -160,6 +167,7 @@ pub fn run(args: &PipelineArgs<'_>) -> Outcome {
         file.train.iterations, file.train.envs
     ));
     outputs::write_run_files(args.output, &report)?;
+    print_summary(&report);
     println!(
         "done in {:.1} s: {} · {} · {}",
         report.wall_secs,
@@ -276,6 +284,15 @@ fn generate_videos(file: &TasksFile, tasks: &[Task], run_dir: &Path) -> Result<V
     Ok(out)
 }
 
+/// A clip's human motion, or why it has none.
+#[derive(Default)]
+struct Human {
+    motion: Option<PathBuf>,
+    video: Option<PlausibilityReport>,
+    overlay: Option<PathBuf>,
+    failure: Option<String>,
+}
+
 /// Extraction (one video at a time: the pose model uses all but one core), then retargeting (all
 /// clips in parallel), then each clip's verdict.
 fn clip_stages(
@@ -287,12 +304,12 @@ fn clip_stages(
     clips: &[Clip],
 ) -> Result<Vec<ClipOutcome>, Failure> {
     let mut model: Option<understudy_vision::PoseModel> = None;
-    let mut humans: Vec<(Option<PathBuf>, Option<PlausibilityReport>, Option<String>)> = Vec::new();
+    let mut humans: Vec<Human> = Vec::new();
     for clip in clips {
         let task = &tasks[clip.task].name;
         humans.push(match &clip.source {
-            Source::Motion(path) => (Some(path.clone()), None, None),
-            Source::NoVideo(reason) => (None, None, Some(reason.clone())),
+            Source::Motion(path) => Human { motion: Some(path.clone()), ..Human::default() },
+            Source::NoVideo(reason) => Human { failure: Some(reason.clone()), ..Human::default() },
             Source::Video(video) => {
                 let x = &file.extract;
                 let model_path = understudy_vision::resolve_model(&x.model)?;
@@ -308,9 +325,21 @@ fn clip_stages(
                     match understudy_vision::extract(video, model, &options, &mut |_, _| {}) {
                         Ok(extraction) => {
                             understudy_formats::native::write_native_human(&dir.join(HUMAN_FILE), &extraction.motion)?;
-                            Ok(ExtractResult { failure: None, report: Some(extraction.report) })
+                            let overlay = understudy_vision::overlay::write_overlay(
+                                video,
+                                &extraction.plan,
+                                &extraction.detections,
+                                &dir.join(OVERLAY_FILE),
+                            );
+                            Ok(ExtractResult {
+                                failure: None,
+                                report: Some(extraction.report),
+                                overlay_failure: overlay.err().map(|e| e.to_string()),
+                            })
                         }
-                        Err(e) => Ok(ExtractResult { failure: Some(e.to_string()), report: None }),
+                        Err(e) => {
+                            Ok(ExtractResult { failure: Some(e.to_string()), report: None, overlay_failure: None })
+                        }
                     }
                 })?;
                 let r = done.result;
@@ -324,9 +353,10 @@ fn clip_stages(
                     &format!("extract {}", clip.name),
                     &format!("{detail}, {:.1} s{}", clock.elapsed().as_secs_f64(), cached(done.cached)),
                 );
+                let overlay = (r.failure.is_none() && r.overlay_failure.is_none()).then(|| done.dir.join(OVERLAY_FILE));
                 match r.failure {
-                    Some(f) => (None, r.report, Some(f)),
-                    None => (Some(done.dir.join(HUMAN_FILE)), r.report, None),
+                    Some(f) => Human { video: r.report, failure: Some(f), ..Human::default() },
+                    None => Human { motion: Some(done.dir.join(HUMAN_FILE)), video: r.report, overlay, failure: None },
                 }
             }
         });
@@ -335,8 +365,8 @@ fn clip_stages(
     let retargeted: Vec<Result<Option<(PathBuf, RetargetResult)>, Failure>> = clips
         .par_iter()
         .zip(&humans)
-        .map(|(clip, (human, ..))| {
-            let Some(human) = human else { return Ok(None) };
+        .map(|(clip, human)| {
+            let Some(human) = &human.motion else { return Ok(None) };
             let task = &tasks[clip.task].name;
             let key = Store::key("retarget", &(file_sha256(human)?, robot.name(), &clip.name));
             let clock = Instant::now();
@@ -357,8 +387,9 @@ fn clip_stages(
         })
         .collect();
     let mut outcomes = Vec::new();
-    for ((clip, (_, video, failure)), retargeted) in clips.iter().zip(humans).zip(retargeted) {
+    for ((clip, human), retargeted) in clips.iter().zip(humans).zip(retargeted) {
         let retargeted = retargeted?;
+        let Human { video, overlay, failure, .. } = human;
         let reasons = match (&failure, &retargeted) {
             (Some(f), _) => vec![f.clone()],
             (None, Some((_, r))) => match (&r.failure, &r.speeds) {
@@ -372,7 +403,7 @@ fn clip_stages(
         };
         let verdict = if reasons.is_empty() { "kept".to_owned() } else { format!("rejected: {}", reasons.join("; ")) };
         say(&tasks[clip.task].name, &format!("judge {}", clip.name), &verdict);
-        outcomes.push(ClipOutcome { clip: clip.clone(), video, retargeted, reasons });
+        outcomes.push(ClipOutcome { clip: clip.clone(), video, retargeted, overlay, reasons });
     }
     Ok(outcomes)
 }
@@ -446,8 +477,12 @@ fn task_stages(
         clips.iter().map(|o| (&o.clip.name, o.retargeted.as_ref().map(|(p, _)| p.as_path()), o.reasons.is_empty())),
         read,
     )?;
-    for (clip, link) in report.clips.iter_mut().zip(links) {
+    for ((clip, link), o) in report.clips.iter_mut().zip(links).zip(clips) {
         clip.artefacts.extend(link.map(|l| ("robot npz".to_owned(), l)));
+        if let Some(overlay) = &o.overlay {
+            let path = overlay.strip_prefix(run_dir).unwrap_or(overlay).display().to_string();
+            clip.artefacts.push(("overlay video".to_owned(), path));
+        }
     }
     if kept.is_empty() {
         report.stopped = Some("no clip passed the judge; see the reasons above".into());
@@ -492,9 +527,9 @@ fn task_stages(
         ),
     );
     say(name, "train", &format!("{} iterations × {} environments …", t.iterations, t.envs));
-    // Not resumed from its checkpoints: a checkpoint restores the learner exactly but the
-    // environments start afresh, so a resumed policy would differ from an uninterrupted one.
-    let trained = store.run("train", &train_key, false, |dir| {
+    // Resumed from its last checkpoint when interrupted: a checkpoint holds the learner and the
+    // environments' episodes in progress, so the policy is the one an uninterrupted run gives.
+    let trained = store.run("train", &train_key, true, |dir| {
         crate::train_cmd::run(&crate::train_cmd::TrainArgs {
             motion: &sequence_path,
             output: dir,
@@ -560,6 +595,24 @@ fn task_stages(
     report.artefacts =
         outputs::publish_task(&task_dir, &stitched.dir, &trained.dir, &evaluated.dir, &exported.dir, run_dir)?;
     Ok(report)
+}
+
+fn print_summary(report: &RunReport) {
+    println!();
+    println!("{:<24} {:>5} {:>5}  {:>8} {:>10}  rejected", "task", "clips", "kept", "success", "body err");
+    for t in &report.tasks {
+        let (success, error) = t.evaluation.as_ref().map_or(("–".to_owned(), "–".to_owned()), |e| {
+            (format!("{:.0} %", 100.0 * e.success_rate), format!("{:.3} m", e.body_pos_m))
+        });
+        let rejected: Vec<&str> = t.clips.iter().filter(|c| !c.kept).map(|c| c.name.as_str()).collect();
+        println!(
+            "{:<24} {:>5} {:>5}  {success:>8} {error:>10}  {}",
+            t.name,
+            t.clips.len(),
+            t.kept(),
+            rejected.join(", ")
+        );
+    }
 }
 
 fn clip_report(o: &ClipOutcome) -> ClipReport {
