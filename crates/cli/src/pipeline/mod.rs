@@ -108,7 +108,11 @@ pub fn run(args: &PipelineArgs<'_>) -> Outcome {
     let started = Instant::now();
     let (mut file, tasks) = tasks::load(args.tasks)?;
     let o = args.overrides;
-    file.train.iterations = o.iterations.unwrap_or(file.train.iterations);
+    let mut tasks = tasks;
+    if let Some(iterations) = o.iterations {
+        file.train.iterations = iterations;
+        tasks.iter_mut().for_each(|t| t.iterations = None);
+    }
     file.train.envs = o.envs.unwrap_or(file.train.envs);
     file.train.eval_episodes = o.eval_episodes.unwrap_or(file.train.eval_episodes);
     if let Some((i, n)) = args.shard
@@ -162,7 +166,7 @@ pub fn run(args: &PipelineArgs<'_>) -> Outcome {
     }
     report.wall_secs = started.elapsed().as_secs_f64();
     report.notes.push(format!(
-        "training: {} PPO iterations × {} environments per task (BeyondMimic trains for tens of thousands on a GPU; \
+        "training: {} PPO iterations × {} environments per task unless the task says (BeyondMimic trains for tens of thousands on a GPU; \
          `sequence.npz` is ready for mjlab: see docs/PIPELINE.md)",
         file.train.iterations, file.train.envs
     ));
@@ -239,7 +243,7 @@ fn generate_videos(file: &TasksFile, tasks: &[Task], run_dir: &Path) -> Result<V
             name: Some(t.name.clone()),
             prompt: t.prompt.clone(),
             variations: Some(t.variations),
-            duration_secs: None,
+            duration_secs: t.duration_secs,
             aspect_ratio: None,
             resolution: None,
         })
@@ -322,7 +326,17 @@ fn clip_stages(
                         slot => slot.insert(understudy_vision::PoseModel::load(&model_path, 0)?),
                     };
                     let options = crate::extract_cmd::options(x.fps, x.fov_deg)?;
-                    match understudy_vision::extract(video, model, &options, &mut |_, _| {}) {
+                    // On stderr, and only on a terminal: the stage lines on stdout stay a log.
+                    let bar = indicatif::ProgressBar::new(0).with_style(
+                        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} eta {eta}")
+                            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                    );
+                    let extracted = understudy_vision::extract(video, model, &options, &mut |done, expected| {
+                        bar.set_length(expected.unwrap_or(done).max(done) as u64);
+                        bar.set_position(done as u64);
+                    });
+                    bar.finish_and_clear();
+                    match extracted {
                         Ok(extraction) => {
                             understudy_formats::native::write_native_human(&dir.join(HUMAN_FILE), &extraction.motion)?;
                             let overlay = understudy_vision::overlay::write_overlay(
@@ -465,7 +479,13 @@ fn task_stages(
 ) -> Result<TaskReport, Failure> {
     let name = &task.name;
     let mut report = TaskReport { name: name.clone(), prompt: task.prompt.clone(), ..TaskReport::default() };
+    // Published afresh from the store each run, so nothing of an earlier run's clips lingers.
     let task_dir = run_dir.join("tasks").join(name);
+    if task_dir.exists() {
+        std::fs::remove_dir_all(&task_dir).map_err(|e| {
+            Failure::new(format!("cannot clear {}: {e}", task_dir.display()), "check the run folder's permissions")
+        })?;
+    }
     for o in clips {
         report.clips.push(clip_report(o));
     }
@@ -489,7 +509,9 @@ fn task_stages(
         say(name, "stopped", "no plausible clip");
         return Ok(report);
     }
-    let t = &file.train;
+    let mut train = file.train.clone();
+    train.iterations = task.iterations.unwrap_or(train.iterations);
+    let t = &train;
 
     let mut hashes = Vec::new();
     for path in &kept {

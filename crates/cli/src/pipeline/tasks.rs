@@ -129,6 +129,10 @@ pub struct TaskEntry {
     /// Human motions you have (BVH, AMASS/GVHMR npz, .umotion), relative to the tasks file.
     #[serde(default)]
     pub motions: Vec<PathBuf>,
+    /// Seconds per generated video (default: [generate] duration_secs).
+    pub duration_secs: Option<u32>,
+    /// PPO iterations for this task (default: [train] iterations; `--iterations` overrides both).
+    pub iterations: Option<u64>,
 }
 
 /// One task, resolved: its name and where its clips come from.
@@ -139,6 +143,8 @@ pub struct Task {
     pub variations: u32,
     pub videos: Vec<PathBuf>,
     pub motions: Vec<PathBuf>,
+    pub duration_secs: Option<u32>,
+    pub iterations: Option<u64>,
 }
 
 impl Task {
@@ -148,7 +154,7 @@ impl Task {
     }
 }
 
-const HINT: &str = "see examples/demo_tasks.toml: [[task]] entries with a prompt and optional name, variations, videos, motions; sections [robot], [generate], [extract], [judge], [train]";
+const HINT: &str = "see docs/PIPELINE.md: [[task]] entries with a prompt and optional name, variations, videos, motions, duration_secs, iterations; sections [robot], [generate], [extract], [judge], [train]";
 
 /// Reads and checks a tasks file; paths in it are relative to its folder.
 pub fn load(path: &Path) -> Result<(TasksFile, Vec<Task>), Failure> {
@@ -203,6 +209,8 @@ pub fn load(path: &Path) -> Result<(TasksFile, Vec<Task>), Failure> {
             variations,
             videos: resolve(&entry.videos)?,
             motions: resolve(&entry.motions)?,
+            duration_secs: entry.duration_secs,
+            iterations: entry.iterations.filter(|&i| i > 0),
         });
     }
     if file.train.envs == 0 || file.train.iterations == 0 || file.train.eval_episodes == 0 {
