@@ -274,12 +274,21 @@ fn a_prompt_becomes_videos_motion_and_a_policy_through_the_veo_protocol() {
     )
     .unwrap();
     let model = shared_data().join("models/pose_landmark_lite.onnx");
+    // A second task with a video of no one: rejected with the reason, and the task stops there.
+    let nobody = work.join("testsrc.mp4");
+    let made = Command::new("ffmpeg")
+        .args(["-v", "error", "-f", "lavfi", "-i", "testsrc=duration=1:size=320x240:rate=10", "-pix_fmt", "yuv420p"])
+        .arg(&nobody)
+        .status()
+        .unwrap();
+    assert!(made.success());
     let tasks = work.join("tasks.toml");
     std::fs::write(
         &tasks,
         format!(
             "[generate]\nbackend = \"veo\"\nendpoint = \"{}\"\nconfig = \"{}\"\nvariations = 2\n\n[extract]\nmodel = \"{}\"\n\n\
-             [train]\nenvs = 4\niterations = 1\neval_episodes = 1\n\n[[task]]\nname = \"walk\"\nprompt = \"a person walks across the room\"\n",
+             [train]\nenvs = 4\niterations = 1\neval_episodes = 1\n\n[[task]]\nname = \"walk\"\nprompt = \"a person walks across the room\"\n\n\
+             [[task]]\nname = \"nobody\"\nprompt = \"a test pattern\"\nvideos = [\"testsrc.mp4\"]\n",
             api.url(),
             config.display(),
             model.display()
@@ -312,6 +321,9 @@ fn a_prompt_becomes_videos_motion_and_a_policy_through_the_veo_protocol() {
         batch.starts_with("task,prompt,clips,kept,plausible_share,rejected\nwalk,a person walks across the room,2,"),
         "{batch}"
     );
+    assert!(batch.contains("nobody,a test pattern,1,0,0.000,testsrc: "), "{batch}");
+    assert!(batch.contains("testsrc.mp4: no person found in any of its 10 frames"), "{batch}");
+    assert!(stdout.contains("[nobody] stopped"), "{stdout}");
     // Re-running pays for nothing again.
     go();
     assert_eq!(api.submissions().len(), 2);
@@ -321,10 +333,12 @@ fn a_prompt_becomes_videos_motion_and_a_policy_through_the_veo_protocol() {
 fn shards_split_the_clips_and_a_final_run_reuses_their_work() {
     let work = scratch_dir("cli-pipeline-shards");
     let tasks = work.join("tasks.toml");
+    // A clip that cannot be read is rejected with the reader's message, not a failed run.
+    std::fs::write(work.join("broken.bvh"), "HIERARCHY\nROOT Hips\n{\n").unwrap();
     std::fs::write(
         &tasks,
         format!(
-            "[train]\nenvs = 4\niterations = 1\neval_episodes = 1\n\n[[task]]\nname = \"wave\"\nprompt = \"a person waves\"\nmotions = [\"{}\", \"{}\", \"{}\"]\n",
+            "[train]\nenvs = 4\niterations = 1\neval_episodes = 1\n\n[[task]]\nname = \"wave\"\nprompt = \"a person waves\"\nmotions = [\"{}\", \"{}\", \"{}\", \"broken.bvh\"]\n",
             human_clip("wave_a.toml"),
             human_clip("wave_b.toml"),
             human_clip("wave_glitch.toml")
@@ -334,15 +348,22 @@ fn shards_split_the_clips_and_a_final_run_reuses_their_work() {
     let run = work.join("run");
     for shard in ["0/2", "1/2"] {
         let stdout = ok(&["pipeline", s(&tasks), "-o", s(&run), "--shard", shard]);
-        let expected = if shard == "0/2" { "2 of 3 clips" } else { "1 of 3 clips" };
+        let expected = "2 of 4 clips";
         assert!(stdout.contains(&format!("shard {shard}: {expected} done")), "{stdout}");
         assert!(!run.join("report.html").exists(), "a shard does not report");
     }
     let stdout = finish(&tasks, &run);
     let retargets: Vec<&str> = stage_lines(&stdout).into_iter().filter(|l| l.contains("] retarget")).collect();
-    assert_eq!(retargets.len(), 3, "{stdout}");
+    assert_eq!(retargets.len(), 4, "{stdout}");
     assert!(retargets.iter().all(|l| l.contains("(done earlier)")), "{stdout}");
     assert!(run.join("report.html").is_file());
+    let batch = std::fs::read_to_string(run.join("batch.csv")).unwrap();
+    assert!(
+        batch.contains("wave,a person waves,4,2,0.500,")
+            && batch.contains("broken: retargeting failed: ")
+            && batch.contains("broken.bvh, line 3: file ends where `}` was expected"),
+        "{batch}"
+    );
     let bad = understudy(&["pipeline", s(&tasks), "-o", s(&run), "--shard", "2/2"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--shard 2/2 is not a shard"));

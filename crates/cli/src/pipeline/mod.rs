@@ -23,7 +23,7 @@ use understudy_formats::any::AnyMotion;
 use understudy_report::{ClipReport, EvaluationReport, RetargetSummary, RunReport, TaskReport};
 use understudy_retarget::{QualityReport, RetargetMap, detect_preset, retarget};
 use understudy_robot::Robot;
-use understudy_vision::PlausibilityReport;
+use understudy_vision::{PlausibilityReport, VisionError};
 
 use crate::failure::{Failure, Outcome};
 use crate::{BvhUnits, ReadArgs, input};
@@ -351,9 +351,18 @@ fn clip_stages(
                                 overlay_failure: overlay.err().map(|e| e.to_string()),
                             })
                         }
-                        Err(e) => {
-                            Ok(ExtractResult { failure: Some(e.to_string()), report: None, overlay_failure: None })
-                        }
+                        // What is wrong with the video is the clip's verdict (kept with the result);
+                        // what is wrong with this machine (no ffmpeg, no runtime, no model, a full
+                        // disk) stops the run, so a re-run after the fix extracts the clip.
+                        Err(
+                            e @ (VisionError::NotAVideo { .. }
+                            | VisionError::NoVideoStream { .. }
+                            | VisionError::EmptyVideo { .. }
+                            | VisionError::Decode { .. }
+                            | VisionError::NoPerson { .. }
+                            | VisionError::TooFewFrames { .. }),
+                        ) => Ok(ExtractResult { failure: Some(e.to_string()), report: None, overlay_failure: None }),
+                        Err(e) => Err(e.into()),
                     }
                 })?;
                 let r = done.result;
@@ -494,7 +503,10 @@ fn task_stages(
     let links = outputs::write_clips(
         &task_dir,
         run_dir,
-        clips.iter().map(|o| (&o.clip.name, o.retargeted.as_ref().map(|(p, _)| p.as_path()), o.reasons.is_empty())),
+        clips.iter().map(|o| {
+            let written = o.retargeted.as_ref().filter(|(_, r)| r.failure.is_none()).map(|(p, _)| p.as_path());
+            (&o.clip.name, written, o.reasons.is_empty())
+        }),
         read,
     )?;
     for ((clip, link), o) in report.clips.iter_mut().zip(links).zip(clips) {
