@@ -15,7 +15,9 @@ use understudy_motion::{Fps, HumanMotion, Quat, Skeleton, SkeletonJoint, Vec3};
 use crate::failure::Failure;
 
 /// (name, parent, rest offset in metres: Z-up, x forward, y left), proportions after Winter's
-/// anthropometric tables for a 1.75 m adult.
+/// anthropometric tables for a 1.75 m adult. The elbows rest bent 10° forward, as relaxed arms
+/// hang: a perfectly straight arm makes shoulder, elbow and wrist collinear, which leaves the
+/// hand frame built from them undefined and twists the retargeted shoulder to its yaw limit.
 const JOINTS: &[(&str, Option<usize>, [f64; 3])] = &[
     ("Hips", None, [0.0, 0.0, 0.95]),
     ("LeftUpLeg", Some(0), [0.0, 0.09, -0.06]),
@@ -34,11 +36,11 @@ const JOINTS: &[(&str, Option<usize>, [f64; 3])] = &[
     ("LeftShoulder", Some(11), [0.0, 0.04, 0.12]),
     ("LeftArm", Some(14), [0.0, 0.14, 0.0]),
     ("LeftForeArm", Some(15), [0.0, 0.0, -0.29]),
-    ("LeftHand", Some(16), [0.0, 0.0, -0.25]),
+    ("LeftHand", Some(16), [0.043, 0.0, -0.246]),
     ("RightShoulder", Some(11), [0.0, -0.04, 0.12]),
     ("RightArm", Some(18), [0.0, -0.14, 0.0]),
     ("RightForeArm", Some(19), [0.0, 0.0, -0.29]),
-    ("RightHand", Some(20), [0.0, 0.0, -0.25]),
+    ("RightHand", Some(20), [0.043, 0.0, -0.246]),
 ];
 
 const FOOT_JOINTS: [&str; 4] = ["LeftFoot", "LeftToe", "RightFoot", "RightToe"];
