@@ -96,6 +96,18 @@ pub fn run(input_path: &Path, output: &Path, to: Option<OutputFormat>, fps: Opti
     }
 }
 
+/// `motion` at the trainers' rate ([`MJLAB_FPS`]), as an mjlab npz; returns what was written.
+pub fn write_mjlab_npz(
+    output: &Path,
+    motion: &understudy_motion::RobotMotion,
+    robot: &Robot,
+) -> Result<understudy_motion::RobotMotion, Failure> {
+    let fps = Fps::new(MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy"))?;
+    let motion = motion.resample(fps);
+    write_robot(output, OutputFormat::Npz, &motion, robot)?;
+    Ok(motion)
+}
+
 pub fn write_robot(
     output: &Path,
     format: OutputFormat,

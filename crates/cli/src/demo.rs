@@ -150,10 +150,7 @@ fn retarget_human_example(dir: &Path, robot: &Robot) -> Outcome {
     let result = understudy_retarget::retarget(robot, &map, &preset, &read)
         .map_err(|e| Failure::new(e.to_string(), e.hint()))?;
     let npz = dir.join("human_wave_g1.npz");
-    let at50 = result
-        .motion
-        .resample(understudy_motion::Fps::new(convert::MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))?);
-    convert::write_robot(&npz, OutputFormat::Npz, &at50, robot)?;
+    convert::write_mjlab_npz(&npz, &result.motion, robot)?;
     let q = &result.report;
     println!();
     println!(

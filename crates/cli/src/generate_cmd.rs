@@ -11,7 +11,8 @@ use understudy_generate::{BackendKind, GenerateConfig, GenerateError, JobStore, 
 
 use crate::failure::{Failure, Outcome};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum BackendArg {
     /// Veo on the Gemini API (`GEMINI_API_KEY`).
     Veo,
@@ -76,7 +77,32 @@ impl From<GenerateError> for Failure {
     }
 }
 
-pub fn config_path(explicit: Option<&Path>) -> Option<PathBuf> {
+impl BackendArg {
+    pub fn kind(self) -> BackendKind {
+        match self {
+            Self::Veo => BackendKind::Veo,
+            Self::Vertex => BackendKind::Vertex,
+            Self::Comfyui => BackendKind::ComfyUi,
+            Self::Folder => BackendKind::Folder,
+        }
+    }
+}
+
+/// The generation config: `explicit`, else `$UNDERSTUDY_GENERATE_CONFIG`, else
+/// `~/.config/understudy/generate.toml` when it exists, else the defaults.
+pub fn load_config(explicit: Option<&Path>) -> Result<GenerateConfig, Failure> {
+    Ok(match config_path(explicit) {
+        Some(path) => GenerateConfig::load(&path)?,
+        None => GenerateConfig::default(),
+    })
+}
+
+/// An environment variable that is set to something (credentials, project ids).
+pub fn env_var(name: &str) -> Option<String> {
+    std::env::var(name).ok().filter(|v| !v.trim().is_empty())
+}
+
+fn config_path(explicit: Option<&Path>) -> Option<PathBuf> {
     if let Some(path) = explicit {
         return Some(path.to_path_buf());
     }
@@ -97,10 +123,7 @@ pub fn generate(args: &GenerateArgs) -> Outcome {
     let Some(output) = args.output.as_deref() else {
         return Err(Failure::new("no job folder", "pass -o DIR"));
     };
-    let config = match config_path(args.config.as_deref()) {
-        Some(path) => GenerateConfig::load(&path)?,
-        None => GenerateConfig::default(),
-    };
+    let config = load_config(args.config.as_deref())?;
     let prompts = match &args.prompts {
         Some(path) => Prompts::load(path)?,
         None => Prompts::built_in(),
@@ -120,12 +143,7 @@ pub fn generate(args: &GenerateArgs) -> Outcome {
     if args.variations == 0 {
         return Err(Failure::new("--variations 0 asks for nothing", "ask for 1 or more"));
     }
-    let kind = match args.backend {
-        BackendArg::Veo => BackendKind::Veo,
-        BackendArg::Vertex => BackendKind::Vertex,
-        BackendArg::Comfyui => BackendKind::ComfyUi,
-        BackendArg::Folder => BackendKind::Folder,
-    };
+    let kind = args.backend.kind();
     let mut config = config;
     if let Some(model) = &args.model {
         config.veo.model = model.clone();
@@ -137,11 +155,10 @@ pub fn generate(args: &GenerateArgs) -> Outcome {
         aspect_ratio: args.aspect_ratio.clone(),
         resolution: args.resolution.clone(),
     };
-    let env = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
     let backend = if args.dry_run && kind != BackendKind::Folder {
         None
     } else {
-        Some(config.backend(kind, args.endpoint.as_deref(), &env)?)
+        Some(config.backend(kind, args.endpoint.as_deref(), &env_var)?)
     };
     let (backend_name, model) = match &backend {
         Some(b) => (b.name(), b.model().to_string()),
@@ -259,10 +276,7 @@ fn describe(event: &Event) -> String {
 }
 
 pub fn jobs(dir: &Path, config: Option<&Path>, json: bool) -> Outcome {
-    let config = match config_path(config) {
-        Some(path) => GenerateConfig::load(&path)?,
-        None => GenerateConfig::default(),
-    };
+    let config = load_config(config)?;
     let jobs = read_jobs(dir)?;
     let count = |state: JobState| jobs.iter().filter(|j| j.state == state).count();
     let spent: f64 = jobs.iter().map(|j| j.charged_secs * config.price_per_second_usd(&j.backend)).sum();

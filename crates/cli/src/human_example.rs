@@ -75,6 +75,18 @@ pub struct HumanKey {
     pub root: [f64; 3],
 }
 
+/// `x + s (y − x)` per component.
+fn lerp(x: [f64; 3], y: [f64; 3], s: f64) -> [f64; 3] {
+    [0, 1, 2].map(|k| x[k] + s * (y[k] - x[k]))
+}
+
+impl HumanKey {
+    /// The key's rotation vector for `joint` (degrees); joints it leaves out are at rest.
+    fn rotation(&self, joint: &str) -> [f64; 3] {
+        self.joints.get(joint).copied().unwrap_or([0.0; 3])
+    }
+}
+
 /// Minimum-jerk blend `s(τ) = 10τ³ − 15τ⁴ + 6τ⁵`: zero velocity and acceleration at both ends.
 fn minimum_jerk(tau: f64) -> f64 {
     let t = tau.clamp(0.0, 1.0);
@@ -103,15 +115,18 @@ impl HumanKeyframes {
         Ok(clip)
     }
 
-    /// The joint's rotation vector (degrees) and the pelvis offset at `t`, blended between keys.
-    fn at(&self, t: f64, joint: &str) -> ([f64; 3], [f64; 3]) {
+    /// The keys around `t` and the minimum-jerk blend between them.
+    fn blend(&self, t: f64) -> (&HumanKey, &HumanKey, f64) {
         let i = self.key.partition_point(|k| k.time_secs <= t).clamp(1, self.key.len() - 1);
         let (a, b) = (&self.key[i - 1], &self.key[i]);
-        let s = minimum_jerk((t - a.time_secs) / (b.time_secs - a.time_secs));
-        let lerp = |x: [f64; 3], y: [f64; 3]| [0, 1, 2].map(|k| x[k] + s * (y[k] - x[k]));
-        let rest = [0.0; 3];
-        let rot = lerp(*a.joints.get(joint).unwrap_or(&rest), *b.joints.get(joint).unwrap_or(&rest));
-        (rot, lerp(a.root, b.root))
+        (a, b, minimum_jerk((t - a.time_secs) / (b.time_secs - a.time_secs)))
+    }
+
+    /// The joint's rotation vector (degrees) and the pelvis offset at `t`, blended between keys.
+    #[cfg(test)]
+    fn at(&self, t: f64, joint: &str) -> ([f64; 3], [f64; 3]) {
+        let (a, b, s) = self.blend(t);
+        (lerp(a.rotation(joint), b.rotation(joint), s), lerp(a.root, b.root, s))
     }
 
     pub fn sample(&self) -> Result<HumanMotion, Failure> {
@@ -135,31 +150,29 @@ impl HumanKeyframes {
         let mut orientations = Vec::with_capacity(frames * JOINTS.len());
         let mut planted: Option<Vec3> = None;
         for frame in 0..frames {
-            let t = start + frame as f64 / self.fps;
-            let mut global_pos: Vec<Vec3> = Vec::with_capacity(JOINTS.len());
-            let mut global_rot: Vec<Quat> = Vec::with_capacity(JOINTS.len());
-            let mut root_offset = Vec3::zeros();
+            let (a, b, s) = self.blend(start + frame as f64 / self.fps);
+            // Forward kinematics straight into the output: this frame's joints start at `base`.
+            let base = positions.len();
             for (name, parent, offset) in JOINTS {
-                let (degrees, root) = self.at(t, name);
+                let degrees = lerp(a.rotation(name), b.rotation(name), s);
                 let local = Quat::from_scaled_axis(Vec3::from(degrees.map(f64::to_radians)));
                 let (pos, rot) = match parent {
-                    Some(p) => (global_pos[*p] + global_rot[*p] * Vec3::from(*offset), global_rot[*p] * local),
-                    None => {
-                        root_offset = Vec3::from(root);
-                        (Vec3::from(*offset), local)
+                    Some(p) => {
+                        let (parent_pos, parent_rot) = (positions[base + p], orientations[base + p]);
+                        (parent_pos + parent_rot * Vec3::from(*offset), parent_rot * local)
                     }
+                    None => (Vec3::from(*offset), local),
                 };
-                global_pos.push(pos);
-                global_rot.push(rot);
+                positions.push(pos);
+                orientations.push(rot);
             }
-            let mut shift = root_offset;
+            let mut shift = Vec3::from(lerp(a.root, b.root, s));
             if self.plant_feet {
-                let feet_now = feet.iter().map(|&j| global_pos[j]).sum::<Vec3>() / feet.len() as f64;
+                let feet_now = feet.iter().map(|&j| positions[base + j]).sum::<Vec3>() / feet.len() as f64;
                 let first = *planted.get_or_insert(feet_now);
                 shift += first - feet_now;
             }
-            positions.extend(global_pos.iter().map(|p| p + shift));
-            orientations.extend(global_rot);
+            positions[base..].iter_mut().for_each(|p| *p += shift);
         }
         HumanMotion::new(skeleton, Fps::new(self.fps).map_err(bug)?, positions, orientations, None).map_err(bug)
     }

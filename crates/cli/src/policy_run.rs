@@ -51,9 +51,13 @@ fn io_failure(path: &Path, e: impl std::fmt::Display, hint: &str) -> Failure {
     Failure::new(format!("{}: {e}", path.display()), hint)
 }
 
+/// The hex SHA-256 of a file, read in blocks (videos can be larger than memory likes).
 pub fn sha256_file(path: &Path) -> Result<String, Failure> {
-    let bytes = std::fs::read(path).map_err(|e| io_failure(path, e, "pass a motion file"))?;
-    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
+    let mut hasher = Sha256::new();
+    std::fs::File::open(path)
+        .and_then(|mut file| std::io::copy(&mut file, &mut hasher))
+        .map_err(|e| io_failure(path, e, "check that the file exists and is readable"))?;
+    Ok(format!("{:x}", hasher.finalize()))
 }
 
 /// Writes through a temporary file and a rename.

@@ -173,12 +173,10 @@ fn retarget_one(
         let stem = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "clip".into());
         args.output.join(format!("{stem}.{}", convert::extension_of(format)))
     };
-    let motion = if format == OutputFormat::Npz {
-        let fps = understudy_motion::Fps::new(convert::MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))?;
-        result.motion.resample(fps)
+    if format == OutputFormat::Npz {
+        convert::write_mjlab_npz(&output, &result.motion, robot)?;
     } else {
-        result.motion.clone()
-    };
-    convert::write_robot(&output, format, &motion, robot)?;
+        convert::write_robot(&output, format, &result.motion, robot)?;
+    }
     Ok((output, result.report))
 }

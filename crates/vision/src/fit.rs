@@ -331,19 +331,20 @@ pub fn fit(obs: &Observations<'_>, options: &FitOptions) -> Option<Result<Fitted
     let mut samples: Vec<Sample> = Vec::with_capacity(frames);
     let mut found = Vec::with_capacity(frames);
     let sample_at = |t: usize| obs.detections[t].as_ref().map(Sample::of);
-    let mut current = sample_at(first)?;
+    samples.push(sample_at(first)?);
+    found.push(true);
     for pair in found_at.windows(2) {
         let (a, b) = (pair[0], pair[1]);
         let next = sample_at(b)?;
-        let gap: Vec<Sample> =
-            (a + 1..b).map(|t| Sample::lerp(&current, &next, (t - a) as f64 / (b - a) as f64)).collect();
-        samples.push(std::mem::replace(&mut current, next));
+        let from = samples.len() - 1;
+        for t in a + 1..b {
+            let between = Sample::lerp(&samples[from], &next, (t - a) as f64 / (b - a) as f64);
+            samples.push(between);
+            found.push(false);
+        }
+        samples.push(next);
         found.push(true);
-        found.extend(std::iter::repeat_n(false, gap.len()));
-        samples.extend(gap);
     }
-    samples.push(current);
-    found.push(true);
     let swapped_sides = unswap_sides(&mut samples);
     let dt = 1.0 / obs.fps;
     let (w, h) = (f64::from(obs.width), f64::from(obs.height));

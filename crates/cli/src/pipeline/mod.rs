@@ -26,9 +26,10 @@ use understudy_robot::Robot;
 use understudy_vision::{PlausibilityReport, VisionError};
 
 use crate::failure::{Failure, Outcome};
+use crate::policy_run::sha256_file as file_sha256;
 use crate::{BvhUnits, ReadArgs, input};
 use judge::{HumanSpeeds, human_speeds};
-use store::{Store, file_sha256};
+use store::Store;
 use tasks::{Task, TasksFile};
 
 /// Command-line overrides of the tasks file's `[train]` section.
@@ -87,7 +88,9 @@ struct RetargetResult {
 struct ClipOutcome {
     clip: Clip,
     video: Option<PlausibilityReport>,
-    retargeted: Option<(PathBuf, RetargetResult)>,
+    retargeted: Option<RetargetResult>,
+    /// The robot motion (`NAME.umotion`, with `NAME.npz` beside), when retargeting succeeded.
+    robot_motion: Option<PathBuf>,
     /// The video with the landmarks and skeleton drawn, for clips from video.
     overlay: Option<PathBuf>,
     reasons: Vec<String>,
@@ -106,9 +109,8 @@ fn cached(done: bool) -> &'static str {
 
 pub fn run(args: &PipelineArgs<'_>) -> Outcome {
     let started = Instant::now();
-    let (mut file, tasks) = tasks::load(args.tasks)?;
+    let (mut file, mut tasks) = tasks::load(args.tasks)?;
     let o = args.overrides;
-    let mut tasks = tasks;
     if let Some(iterations) = o.iterations {
         file.train.iterations = iterations;
         tasks.iter_mut().for_each(|t| t.iterations = None);
@@ -219,24 +221,8 @@ fn generate_videos(file: &TasksFile, tasks: &[Task], run_dir: &Path) -> Result<V
         return Ok(Vec::new());
     }
     let g = &file.generate;
-    let kind = match g.backend.as_str() {
-        "veo" => understudy_generate::BackendKind::Veo,
-        "vertex" => understudy_generate::BackendKind::Vertex,
-        "comfyui" => understudy_generate::BackendKind::ComfyUi,
-        "folder" => understudy_generate::BackendKind::Folder,
-        other => {
-            return Err(Failure::new(
-                format!("[generate] backend `{other}` is not one understudy knows"),
-                "use veo, vertex, comfyui or folder",
-            ));
-        }
-    };
-    let config = match crate::generate_cmd::config_path(g.config.as_deref()) {
-        Some(path) => understudy_generate::GenerateConfig::load(&path)?,
-        None => understudy_generate::GenerateConfig::default(),
-    };
-    let env = |name: &str| std::env::var(name).ok().filter(|v| !v.trim().is_empty());
-    let backend = config.backend(kind, g.endpoint.as_deref(), &env)?;
+    let config = crate::generate_cmd::load_config(g.config.as_deref())?;
+    let backend = config.backend(g.backend.kind(), g.endpoint.as_deref(), &crate::generate_cmd::env_var)?;
     let specs: Vec<understudy_generate::tasks::TaskSpec> = wanted
         .iter()
         .map(|(_, t)| understudy_generate::tasks::TaskSpec {
@@ -297,6 +283,99 @@ struct Human {
     failure: Option<String>,
 }
 
+/// The extract stage: the pose model is loaded (and its file hashed) once per run, on the first
+/// video that needs it.
+struct Extractor<'a> {
+    file: &'a TasksFile,
+    /// The model, its path and its SHA-256.
+    model: Option<(understudy_vision::PoseModel, PathBuf, String)>,
+}
+
+impl Extractor<'_> {
+    fn model_identity(&mut self) -> Result<(PathBuf, String), Failure> {
+        if let Some((_, path, sha)) = &self.model {
+            return Ok((path.clone(), sha.clone()));
+        }
+        let path = understudy_vision::resolve_model(&self.file.extract.model)?;
+        let sha = file_sha256(&path)?;
+        let model = understudy_vision::PoseModel::load(&path, 0)?;
+        self.model = Some((model, path.clone(), sha.clone()));
+        Ok((path, sha))
+    }
+
+    fn extract(&mut self, store: &Store, task: &str, clip: &str, video: &Path) -> Result<Human, Failure> {
+        let x = &self.file.extract;
+        let (_, model_sha) = self.model_identity()?;
+        let key = Store::key("extract", &(file_sha256(video)?, model_sha, x.fps, x.fov_deg));
+        let clock = Instant::now();
+        let label = format!("extract {clip}");
+        let done = store.run("extract", &key, false, |dir| {
+            say(task, &label, "…");
+            let Some((model, ..)) = self.model.as_mut() else { unreachable!("identified above") };
+            extract_video(dir, video, model, crate::extract_cmd::options(x.fps, x.fov_deg)?)
+        })?;
+        let r = done.result;
+        let detail = match (&r.failure, &r.report) {
+            (Some(f), _) => format!("failed: {f}"),
+            (None, Some(p)) => format!("person on {:.0} % of frames", 100.0 * p.person_fraction),
+            _ => String::new(),
+        };
+        say(task, &label, &format!("{detail}, {:.1} s{}", clock.elapsed().as_secs_f64(), cached(done.cached)));
+        let overlay = (r.failure.is_none() && r.overlay_failure.is_none()).then(|| done.dir.join(OVERLAY_FILE));
+        Ok(match r.failure {
+            Some(f) => Human { video: r.report, failure: Some(f), ..Human::default() },
+            None => Human { motion: Some(done.dir.join(HUMAN_FILE)), video: r.report, overlay, failure: None },
+        })
+    }
+}
+
+/// One video → `dir/human.umotion` and `dir/overlay.mp4`, with a progress bar on stderr (only on
+/// a terminal: the stage lines on stdout stay a log).
+fn extract_video(
+    dir: &Path,
+    video: &Path,
+    model: &mut understudy_vision::PoseModel,
+    options: understudy_vision::ExtractOptions,
+) -> Result<ExtractResult, Failure> {
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let extracted = understudy_vision::extract(video, model, &options, &mut |done, expected| {
+        bar.set_length(expected.unwrap_or(done).max(done) as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    match extracted {
+        Ok(extraction) => {
+            understudy_formats::native::write_native_human(&dir.join(HUMAN_FILE), &extraction.motion)?;
+            let overlay = understudy_vision::overlay::write_overlay(
+                video,
+                &extraction.plan,
+                &extraction.detections,
+                &dir.join(OVERLAY_FILE),
+            );
+            Ok(ExtractResult {
+                failure: None,
+                report: Some(extraction.report),
+                overlay_failure: overlay.err().map(|e| e.to_string()),
+            })
+        }
+        // What is wrong with the video is the clip's verdict (kept with the result); what is wrong
+        // with this machine (no ffmpeg, no runtime, no model, a full disk) stops the run, so a
+        // re-run after the fix extracts the clip.
+        Err(
+            e @ (VisionError::NotAVideo { .. }
+            | VisionError::NoVideoStream { .. }
+            | VisionError::EmptyVideo { .. }
+            | VisionError::Decode { .. }
+            | VisionError::NoPerson { .. }
+            | VisionError::TooFewFrames { .. }),
+        ) => Ok(ExtractResult { failure: Some(e.to_string()), report: None, overlay_failure: None }),
+        Err(e) => Err(e.into()),
+    }
+}
+
 /// Extraction (one video at a time: the pose model uses all but one core), then retargeting (all
 /// clips in parallel), then each clip's verdict.
 fn clip_stages(
@@ -307,85 +386,17 @@ fn clip_stages(
     read: &ReadArgs,
     clips: &[Clip],
 ) -> Result<Vec<ClipOutcome>, Failure> {
-    let mut model: Option<understudy_vision::PoseModel> = None;
+    let mut extractor = Extractor { file, model: None };
     let mut humans: Vec<Human> = Vec::new();
     for clip in clips {
-        let task = &tasks[clip.task].name;
         humans.push(match &clip.source {
             Source::Motion(path) => Human { motion: Some(path.clone()), ..Human::default() },
             Source::NoVideo(reason) => Human { failure: Some(reason.clone()), ..Human::default() },
-            Source::Video(video) => {
-                let x = &file.extract;
-                let model_path = understudy_vision::resolve_model(&x.model)?;
-                let key = Store::key("extract", &(file_sha256(video)?, file_sha256(&model_path)?, x.fps, x.fov_deg));
-                let clock = Instant::now();
-                let done = store.run("extract", &key, false, |dir| {
-                    say(task, &format!("extract {}", clip.name), "…");
-                    let model = match &mut model {
-                        Some(m) => m,
-                        slot => slot.insert(understudy_vision::PoseModel::load(&model_path, 0)?),
-                    };
-                    let options = crate::extract_cmd::options(x.fps, x.fov_deg)?;
-                    // On stderr, and only on a terminal: the stage lines on stdout stay a log.
-                    let bar = indicatif::ProgressBar::new(0).with_style(
-                        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} eta {eta}")
-                            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-                    );
-                    let extracted = understudy_vision::extract(video, model, &options, &mut |done, expected| {
-                        bar.set_length(expected.unwrap_or(done).max(done) as u64);
-                        bar.set_position(done as u64);
-                    });
-                    bar.finish_and_clear();
-                    match extracted {
-                        Ok(extraction) => {
-                            understudy_formats::native::write_native_human(&dir.join(HUMAN_FILE), &extraction.motion)?;
-                            let overlay = understudy_vision::overlay::write_overlay(
-                                video,
-                                &extraction.plan,
-                                &extraction.detections,
-                                &dir.join(OVERLAY_FILE),
-                            );
-                            Ok(ExtractResult {
-                                failure: None,
-                                report: Some(extraction.report),
-                                overlay_failure: overlay.err().map(|e| e.to_string()),
-                            })
-                        }
-                        // What is wrong with the video is the clip's verdict (kept with the result);
-                        // what is wrong with this machine (no ffmpeg, no runtime, no model, a full
-                        // disk) stops the run, so a re-run after the fix extracts the clip.
-                        Err(
-                            e @ (VisionError::NotAVideo { .. }
-                            | VisionError::NoVideoStream { .. }
-                            | VisionError::EmptyVideo { .. }
-                            | VisionError::Decode { .. }
-                            | VisionError::NoPerson { .. }
-                            | VisionError::TooFewFrames { .. }),
-                        ) => Ok(ExtractResult { failure: Some(e.to_string()), report: None, overlay_failure: None }),
-                        Err(e) => Err(e.into()),
-                    }
-                })?;
-                let r = done.result;
-                let detail = match (&r.failure, &r.report) {
-                    (Some(f), _) => format!("failed: {f}"),
-                    (None, Some(p)) => format!("person on {:.0} % of frames", 100.0 * p.person_fraction),
-                    _ => String::new(),
-                };
-                say(
-                    task,
-                    &format!("extract {}", clip.name),
-                    &format!("{detail}, {:.1} s{}", clock.elapsed().as_secs_f64(), cached(done.cached)),
-                );
-                let overlay = (r.failure.is_none() && r.overlay_failure.is_none()).then(|| done.dir.join(OVERLAY_FILE));
-                match r.failure {
-                    Some(f) => Human { video: r.report, failure: Some(f), ..Human::default() },
-                    None => Human { motion: Some(done.dir.join(HUMAN_FILE)), video: r.report, overlay, failure: None },
-                }
-            }
+            Source::Video(video) => extractor.extract(store, &tasks[clip.task].name, &clip.name, video)?,
         });
     }
     let map = RetargetMap::resolve(robot.name(), robot).map_err(|e| Failure::new(e, ""))?;
-    let retargeted: Vec<Result<Option<(PathBuf, RetargetResult)>, Failure>> = clips
+    let retargeted: Vec<Result<Option<(RetargetResult, PathBuf)>, Failure>> = clips
         .par_iter()
         .zip(&humans)
         .map(|(clip, human)| {
@@ -406,16 +417,22 @@ fn clip_stages(
                 &format!("retarget {}", clip.name),
                 &format!("{detail}, {:.1} s{}", clock.elapsed().as_secs_f64(), cached(done.cached)),
             );
-            Ok(Some((done.dir.join(format!("{}.umotion", clip.name)), done.result)))
+            Ok(Some((done.result, done.dir.join(format!("{}.umotion", clip.name)))))
         })
         .collect();
     let mut outcomes = Vec::new();
     for ((clip, human), retargeted) in clips.iter().zip(humans).zip(retargeted) {
-        let retargeted = retargeted?;
+        let (retargeted, robot_motion) = match retargeted? {
+            Some((r, path)) => {
+                let written = r.failure.is_none().then_some(path);
+                (Some(r), written)
+            }
+            None => (None, None),
+        };
         let Human { video, overlay, failure, .. } = human;
         let reasons = match (&failure, &retargeted) {
             (Some(f), _) => vec![f.clone()],
-            (None, Some((_, r))) => match (&r.failure, &r.speeds) {
+            (None, Some(r)) => match (&r.failure, &r.speeds) {
                 (Some(f), _) => vec![format!("retargeting failed: {f}")],
                 (None, Some(speeds)) => {
                     judge::judge(&file.judge, r.duration_secs, speeds, video.as_ref(), r.quality.as_ref())
@@ -426,7 +443,7 @@ fn clip_stages(
         };
         let verdict = if reasons.is_empty() { "kept".to_owned() } else { format!("rejected: {}", reasons.join("; ")) };
         say(&tasks[clip.task].name, &format!("judge {}", clip.name), &verdict);
-        outcomes.push(ClipOutcome { clip: clip.clone(), video, retargeted, overlay, reasons });
+        outcomes.push(ClipOutcome { clip: clip.clone(), video, retargeted, robot_motion, overlay, reasons });
     }
     Ok(outcomes)
 }
@@ -458,6 +475,7 @@ fn retarget_clip(
         Err(e) => return Ok(failed(e.to_string())),
     };
     understudy_formats::native::write_native_robot(&dir.join(format!("{name}.umotion")), robot.name(), &result.motion)?;
+    crate::convert::write_mjlab_npz(&dir.join(format!("{name}.npz")), &result.motion, robot)?;
     Ok(RetargetResult {
         failure: None,
         frames: motion.frames(),
@@ -465,16 +483,6 @@ fn retarget_clip(
         speeds: Some(speeds),
         quality: Some(result.report),
     })
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct StitchResult {
-    sequence: understudy_report::SequenceReport,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct TrainResult {
-    iterations: u64,
 }
 
 /// Stitch, train, evaluate and export one task's kept clips; the task's part of the report.
@@ -499,15 +507,13 @@ fn task_stages(
         report.clips.push(clip_report(o));
     }
     let kept: Vec<&PathBuf> =
-        clips.iter().filter(|o| o.reasons.is_empty()).filter_map(|o| o.retargeted.as_ref().map(|(p, _)| p)).collect();
+        clips.iter().filter(|o| o.reasons.is_empty()).filter_map(|o| o.robot_motion.as_ref()).collect();
     let links = outputs::write_clips(
         &task_dir,
         run_dir,
-        clips.iter().map(|o| {
-            let written = o.retargeted.as_ref().filter(|(_, r)| r.failure.is_none()).map(|(p, _)| p.as_path());
-            (&o.clip.name, written, o.reasons.is_empty())
-        }),
-        read,
+        clips
+            .iter()
+            .map(|o| (&o.clip.name, o.robot_motion.as_ref().map(|p| p.with_extension("npz")), o.reasons.is_empty())),
     )?;
     for ((clip, link), o) in report.clips.iter_mut().zip(links).zip(clips) {
         clip.artefacts.extend(link.map(|l| ("robot npz".to_owned(), l)));
@@ -533,7 +539,7 @@ fn task_stages(
     let stitched =
         store.run("stitch", &key, false, |dir| outputs::stitch_sequence(dir, &kept, &t.transition_secs, read))?;
     let sequence_path = stitched.dir.join(outputs::SEQUENCE_FILE);
-    let seq = &stitched.result.sequence;
+    let seq = &stitched.result;
     say(
         name,
         "stitch",
@@ -545,7 +551,7 @@ fn task_stages(
             cached(stitched.cached)
         ),
     );
-    report.sequence = Some(stitched.result.sequence.clone());
+    report.sequence = Some(stitched.result.clone());
 
     let config_hash = |p: &Option<PathBuf>| p.as_deref().map(file_sha256).transpose();
     let train_key = Store::key(
@@ -575,10 +581,9 @@ fn task_stages(
             ppo_config: t.ppo_config.as_deref(),
             threads: None,
             read,
-        })?;
-        Ok(TrainResult { iterations: t.iterations })
+        })
     })?;
-    say(name, "train", &format!("iteration {}{}", trained.result.iterations, cached(trained.cached)));
+    say(name, "train", &format!("iteration {}{}", t.iterations, cached(trained.cached)));
     report.training = Some(outputs::training_report(&trained.dir, t.envs)?);
 
     let eval_key = Store::key("eval", &(&train_key, t.eval_episodes));
@@ -655,7 +660,7 @@ fn clip_report(o: &ClipOutcome) -> ClipReport {
         Source::Video(p) => format!("video {}", p.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()),
         Source::NoVideo(_) => "video (not generated)".into(),
     };
-    let r = o.retargeted.as_ref().map(|(_, r)| r);
+    let r = o.retargeted.as_ref();
     ClipReport {
         name: o.clip.name.clone(),
         source,

@@ -8,7 +8,6 @@ use understudy_formats::any::AnyMotion;
 use understudy_formats::atomic::write_atomically;
 use understudy_report::{CurvePoint, RunReport, SeamRow, SequenceReport, TrainingReport};
 
-use super::StitchResult;
 use crate::failure::Failure;
 use crate::{OutputFormat, ReadArgs, convert, input};
 
@@ -35,10 +34,6 @@ fn relative(path: &Path, base: &Path) -> String {
     path.strip_prefix(base).unwrap_or(path).display().to_string()
 }
 
-fn mjlab_fps() -> Result<understudy_motion::Fps, Failure> {
-    understudy_motion::Fps::new(convert::MJLAB_FPS).map_err(|e| Failure::new(e.to_string(), ""))
-}
-
 fn read_robot(
     path: &Path,
     read: &ReadArgs,
@@ -57,19 +52,16 @@ pub fn stitch_sequence(
     kept: &[&PathBuf],
     transition_secs: &str,
     read: &ReadArgs,
-) -> Result<StitchResult, Failure> {
+) -> Result<SequenceReport, Failure> {
     let output = dir.join(SEQUENCE_FILE);
     if let [only] = kept {
         let (motion, robot) = read_robot(only, read)?;
-        let motion = motion.resample(mjlab_fps()?);
-        convert::write_robot(&output, OutputFormat::Npz, &motion, &robot)?;
-        return Ok(StitchResult {
-            sequence: SequenceReport {
-                frames: motion.frames(),
-                fps: motion.fps().get(),
-                duration_secs: motion.duration_secs(),
-                seams: Vec::new(),
-            },
+        let motion = convert::write_mjlab_npz(&output, &motion, &robot)?;
+        return Ok(SequenceReport {
+            frames: motion.frames(),
+            fps: motion.fps().get(),
+            duration_secs: motion.duration_secs(),
+            seams: Vec::new(),
         });
     }
     let inputs: Vec<PathBuf> = kept.iter().map(|p| (*p).clone()).collect();
@@ -86,46 +78,40 @@ pub fn stitch_sequence(
         read,
     })?;
     let motion = &stitched.sequence.motion;
-    Ok(StitchResult {
-        sequence: SequenceReport {
-            frames: motion.frames(),
-            fps: motion.fps().get(),
-            duration_secs: motion.duration_secs(),
-            seams: stitched
-                .seams
-                .iter()
-                .map(|s| SeamRow {
-                    from: s.from.clone(),
-                    to: s.to.clone(),
-                    transition_secs: s.transition_secs,
-                    max_speed_to_limit: s.max_speed_to_limit,
-                    limits_respected: s.limits_respected,
-                })
-                .collect(),
-        },
+    Ok(SequenceReport {
+        frames: motion.frames(),
+        fps: motion.fps().get(),
+        duration_secs: motion.duration_secs(),
+        seams: stitched
+            .seams
+            .iter()
+            .map(|s| SeamRow {
+                from: s.from.clone(),
+                to: s.to.clone(),
+                transition_secs: s.transition_secs,
+                max_speed_to_limit: s.max_speed_to_limit,
+                limits_respected: s.limits_respected,
+            })
+            .collect(),
     })
 }
 
-/// Every clip's robot motion as an mjlab npz: `clips/NAME.npz` when kept, `clips/rejected/NAME.npz`
-/// otherwise; returns each clip's file relative to the run folder.
+/// Every clip's mjlab npz (written by its retarget stage) copied to `clips/NAME.npz` when kept,
+/// `clips/rejected/NAME.npz` otherwise; returns each clip's file relative to the run folder.
 pub fn write_clips<'a>(
     task_dir: &Path,
     run_dir: &Path,
-    clips: impl Iterator<Item = (&'a String, Option<&'a Path>, bool)>,
-    read: &ReadArgs,
+    clips: impl Iterator<Item = (&'a String, Option<PathBuf>, bool)>,
 ) -> Result<Vec<Option<String>>, Failure> {
     let mut links = Vec::new();
-    for (name, robot_motion, kept) in clips {
-        let Some(path) = robot_motion else {
+    for (name, npz, kept) in clips {
+        let Some(npz) = npz else {
             links.push(None);
             continue;
         };
         let folder = if kept { task_dir.join("clips") } else { task_dir.join("clips").join("rejected") };
         let out = folder.join(format!("{name}.npz"));
-        let (motion, robot) = read_robot(path, read)?;
-        std::fs::create_dir_all(&folder)
-            .map_err(|e| Failure::new(format!("cannot create {}: {e}", folder.display()), "check the run folder"))?;
-        convert::write_robot(&out, OutputFormat::Npz, &motion.resample(mjlab_fps()?), &robot)?;
+        copy(&npz, &out)?;
         links.push(Some(relative(&out, run_dir)));
     }
     Ok(links)

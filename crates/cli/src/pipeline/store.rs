@@ -35,12 +35,6 @@ fn io_failure(what: &str, path: &Path, e: std::io::Error) -> Failure {
     )
 }
 
-/// The hex SHA-256 of a file's bytes.
-pub fn file_sha256(path: &Path) -> Result<String, Failure> {
-    let bytes = std::fs::read(path).map_err(|e| io_failure("read", path, e))?;
-    Ok(format!("{:x}", Sha256::digest(&bytes)))
-}
-
 impl Store {
     pub fn open(root: &Path) -> Result<Self, Failure> {
         std::fs::create_dir_all(root.join(".partial")).map_err(|e| io_failure("create", root, e))?;

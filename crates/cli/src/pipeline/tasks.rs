@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::failure::Failure;
+use crate::generate_cmd::BackendArg;
 use crate::pipeline::judge::JudgeLimits;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -44,7 +45,7 @@ impl Default for RobotSection {
 #[serde(deny_unknown_fields, default)]
 pub struct GenerateSection {
     /// `veo`, `vertex`, `comfyui` or `folder`.
-    pub backend: String,
+    pub backend: BackendArg,
     /// The backend's base URL (or the folder, for `folder`).
     pub endpoint: Option<String>,
     /// Generation config TOML (default: as `understudy generate`).
@@ -59,7 +60,7 @@ pub struct GenerateSection {
 impl Default for GenerateSection {
     fn default() -> Self {
         Self {
-            backend: "veo".into(),
+            backend: BackendArg::Veo,
             endpoint: None,
             config: None,
             variations: 4,
