@@ -1,6 +1,6 @@
 //! Whole-clip retargeting speed, one thread: `cargo bench -p understudy-retarget --bench retarget`.
 //! Prints frames/s per clip and the ratio to the floor of one FK plus one Jacobian per mapped body
-//! per frame.
+//! per frame. Each figure is the fastest of three runs (the cores are shared).
 
 use std::time::Instant;
 
@@ -14,6 +14,9 @@ const CLIPS: &[&str] = &[
     "mocap/xsens/251021_04_boxing_120Hz_cm_3DsMax.bvh",
 ];
 
+/// Timed runs per measurement; the fastest counts.
+const ROUNDS: usize = 3;
+
 fn main() {
     let robot = Robot::from_name("g1").expect("run `cargo xtask setup` first");
     let map = RetargetMap::resolve("g1", &robot).expect("built-in map");
@@ -22,22 +25,32 @@ fn main() {
     let mut kin = Kinematics::new(&robot);
     let (mut jacp, mut jacr) = (vec![0.0; 3 * nv], vec![0.0; 3 * nv]);
     let bodies: Vec<usize> = map.keypoints.iter().map(|(b, _, _)| *b).collect();
+    // Shared cores: each side is timed `ROUNDS` times and the fastest counts.
     let reps = 2000;
-    let start = Instant::now();
-    for _ in 0..reps {
-        kin.forward();
-        for &b in &bodies {
-            kin.body_jacobian_into(b, &mut jacp, &mut jacr);
-        }
-    }
-    let floor = start.elapsed().as_secs_f64() / reps as f64;
+    let floor = (0..ROUNDS)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..reps {
+                kin.forward();
+                for &b in &bodies {
+                    kin.body_jacobian_into(b, &mut jacp, &mut jacr);
+                }
+            }
+            start.elapsed().as_secs_f64() / reps as f64
+        })
+        .fold(f64::INFINITY, f64::min);
     println!("{:<40} {:>7} {:>10} {:>9} {:>8} {:>9}", "clip", "frames", "frames/s", "× floor", "it/frame", "err m");
     for clip in CLIPS {
         let human = read_bvh(&data.join(clip), BvhOptions::default()).expect("clip").motion;
         let preset = detect_preset(human.skeleton()).expect("preset");
-        let start = Instant::now();
-        let result = retarget(&robot, &map, &preset, &human).expect("retarget");
-        let per_frame = start.elapsed().as_secs_f64() / human.frames() as f64;
+        let mut per_frame = f64::INFINITY;
+        let mut result = None;
+        for _ in 0..ROUNDS {
+            let start = Instant::now();
+            result = Some(retarget(&robot, &map, &preset, &human).expect("retarget"));
+            per_frame = per_frame.min(start.elapsed().as_secs_f64() / human.frames() as f64);
+        }
+        let result = result.expect("ROUNDS > 0");
         let name = clip.rsplit('/').next().unwrap_or(clip);
         println!(
             "{name:<40} {:>7} {:>10.0} {:>9.1} {:>8.1} {:>9.3}",

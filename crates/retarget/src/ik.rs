@@ -25,6 +25,9 @@ const UNBOUNDED: f64 = 1e9;
 /// Step halvings tried before an iteration gives up. Halving keeps the step inside the box, which
 /// contains the zero step.
 const LINE_SEARCH_HALVINGS: usize = 6;
+/// Separations met by less than this (metres) still shape the step (see [`IkSolver::solve`]'s
+/// assembly).
+const SEPARATION_GUARD_M: f64 = 0.005;
 
 /// IK settings, as data (`[ik]` in a retarget mapping file).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -156,12 +159,17 @@ impl<'r> IkSolver<'r> {
         self.separations = separations;
     }
 
-    /// How far a separation still is from its requirement at the current configuration (≥ 0).
-    fn separation_shortfall(&self, s: &Separation) -> f64 {
+    /// A separation's gap `n · (p₁ − p₀)` at the current configuration.
+    fn separation_gap(&self, s: &Separation) -> f64 {
         let point = |i: usize| {
             self.kinematics.body_pos(s.bodies[i]) + self.kinematics.body_quat(s.bodies[i]) * s.points_in_body[i]
         };
-        (s.required_m - s.normal.dot(&(point(1) - point(0)))).max(0.0)
+        s.normal.dot(&(point(1) - point(0)))
+    }
+
+    /// How far a separation still is from its requirement at the current configuration (≥ 0).
+    fn separation_shortfall(&self, s: &Separation) -> f64 {
+        (s.required_m - self.separation_gap(s)).max(0.0)
     }
 
     /// Moves `qpos` (MuJoCo layout) toward the targets. `previous` is the last frame's solution and
@@ -260,8 +268,8 @@ impl<'r> IkSolver<'r> {
     /// `H = 2(Σ w JᵀJ + λI)`, `g = −2 Σ w Jᵀe` at the current configuration.
     fn assemble(&mut self, targets: &[BodyTarget]) {
         let nv = self.robot.nv();
-        self.h.fill(0.0);
-        self.g.fill(0.0);
+        self.h.as_mut_slice().fill(0.0);
+        self.g.as_mut_slice().fill(0.0);
         for t in targets {
             let wp = t.position.map_or(0.0, |(_, w)| w);
             let wr = t.orientation.map_or(0.0, |(_, w)| w);
@@ -290,10 +298,14 @@ impl<'r> IkSolver<'r> {
         }
         for index in 0..self.separations.len() {
             let separation = self.separations[index];
-            let shortfall = self.separation_shortfall(&separation);
-            if shortfall <= 0.0 {
+            // A separation just met (within SEPARATION_GUARD_M) stays in the model with a zero
+            // residual, holding its gap: left out, the step could close it again and the line
+            // search would find the true cost higher at every step length.
+            let excess = self.separation_gap(&separation) - separation.required_m;
+            if excess > SEPARATION_GUARD_M {
                 continue;
             }
+            let shortfall = (-excess).max(0.0);
             // d/dv of n · (p₁ − p₀) = nᵀ (J₁ − J₀), each Jacobian at its body's point.
             let point = |i: usize| {
                 self.kinematics.body_pos(separation.bodies[i])
@@ -333,13 +345,16 @@ impl<'r> IkSolver<'r> {
 /// of `H += 2w rowᵀrow` and `g −= 2w e rowᵀ`, over the row's non-zero entries only (a Jacobian row
 /// touches just the joints between the root and its body).
 fn accumulate(h: &mut DMatrix<f64>, g: &mut DVector<f64>, nonzero: &mut Vec<usize>, w: f64, row: &[f64], e: f64) {
+    let n = row.len();
     nonzero.clear();
-    nonzero.extend((0..row.len()).filter(|&i| row[i] != 0.0));
+    nonzero.extend((0..n).filter(|&i| row[i] != 0.0));
+    let (h, g) = (h.as_mut_slice(), g.as_mut_slice());
     for (a, &i) in nonzero.iter().enumerate() {
         let wi = 2.0 * w * row[i];
         g[i] -= wi * e;
+        // Column-major: (i, j) at i + j·n; the upper triangle is i ≤ j.
         for &j in &nonzero[a..] {
-            h[(i, j)] += wi * row[j];
+            h[i + j * n] += wi * row[j];
         }
     }
 }

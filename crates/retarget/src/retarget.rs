@@ -9,12 +9,15 @@ use crate::map::{KEYPOINT_PARENTS, RetargetMap, STAGES, Scaling, construct_frame
 use crate::preset::{KEYPOINTS, PresetError, SkeletonPreset};
 use crate::{BodyTarget, IkSolver, Separation, contact};
 
-/// Rounds of detect-and-separate per frame after the IK stages.
-const SELF_COLLISION_ROUNDS: usize = 5;
+/// Rounds of detect-and-separate per frame after the IK stages, at most (a guard: a round runs only
+/// while something touches; LAFAN1 walk4's hands brushing its hips need up to 10).
+const SELF_COLLISION_ROUNDS: usize = 16;
 /// Gap (metres) a separated pair is pushed to beyond mere contact.
 const SELF_COLLISION_CLEARANCE_M: f64 = 0.01;
 /// Weight of a separation task: above every tracking weight, so avoiding the body wins.
 const SELF_COLLISION_WEIGHT: f64 = 5000.0;
+/// Tracking weights are scaled by this in a separation round after one that made no progress.
+const STUCK_TRACKING_SCALE: f64 = 0.1;
 /// Percentile reported as "p99".
 const HIGH_PERCENTILE: f64 = 0.99;
 
@@ -77,6 +80,9 @@ pub struct QualityReport {
     /// Body pairs whose collision geometry interpenetrates, with the number of frames and the
     /// deepest penetration.
     pub self_collisions: Vec<SelfCollision>,
+    /// Frames that hold the previous frame's pose because separating a self-contact failed.
+    #[serde(default)]
+    pub collision_held_frames: usize,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -223,9 +229,11 @@ pub fn retarget(
     let mut all_qpos = Vec::with_capacity(frames);
     let mut iterations = 0usize;
     let mut stage_targets: Vec<BodyTarget> = Vec::with_capacity(k + map.frames.len());
+    let mut soft_targets: Vec<BodyTarget> = Vec::with_capacity(k + map.frames.len());
     // Per frame: body pairs still interpenetrating, with their depths (the floor lift below moves
     // the whole robot, so it leaves these as they are).
     let mut touching: Vec<Vec<(usize, usize, f64)>> = Vec::with_capacity(frames);
+    let mut held = 0usize;
     for t in 0..frames {
         for stage in 0..STAGES {
             stage_targets.clear();
@@ -256,12 +264,26 @@ pub fn retarget(
         // nothing touches (each round adds the contacts it finds).
         // What still touches after the last round is kept for the report.
         let mut separations = Vec::new();
+        let mut stuck = false;
         for round in 0..=SELF_COLLISION_ROUNDS {
             kin.set_qpos(&qpos);
             kin.forward();
             let contacts = kin.self_contacts();
-            if contacts.is_empty() || round == SELF_COLLISION_ROUNDS {
-                touching.push(Kinematics::pair_depths(&contacts));
+            if contacts.is_empty() {
+                touching.push(Vec::new());
+                break;
+            }
+            if round == SELF_COLLISION_ROUNDS {
+                // Separation failed (seen where a hand enters a convex hull's concave side): the
+                // frame holds the last one's pose, which touched nothing, so the motion never
+                // passes through the body. Without such a frame the contact is reported.
+                if t > 0 && touching[t - 1].is_empty() {
+                    qpos.copy_from_slice(&previous);
+                    held += 1;
+                    touching.push(Vec::new());
+                } else {
+                    touching.push(Kinematics::pair_depths(&contacts));
+                }
                 break;
             }
             separations.extend(contacts.iter().map(|c| {
@@ -276,7 +298,20 @@ pub fn retarget(
             }));
             solver.set_separations(separations.clone());
             let window = (t > 0).then_some((&previous[..], dt));
-            iterations += solver.solve(&mut qpos, window, &stage_targets).iterations;
+            // A round that could not lower the cost is stuck between a separation and the tracking
+            // (seen with several joints at their limits): the next one tracks at a tenth of the
+            // weight, so avoiding the body wins.
+            if stuck {
+                soft_targets.clear();
+                soft_targets.extend(stage_targets.iter().map(|t| BodyTarget {
+                    position: t.position.map(|(p, w)| (p, w * STUCK_TRACKING_SCALE)),
+                    orientation: t.orientation.map(|(q, w)| (q, w * STUCK_TRACKING_SCALE)),
+                    ..*t
+                }));
+            }
+            let report = solver.solve(&mut qpos, window, if stuck { &soft_targets } else { &stage_targets });
+            stuck = report.final_cost > report.initial_cost * (1.0 - map.ik.min_relative_improvement);
+            iterations += report.iterations;
         }
         solver.set_separations(Vec::new());
         all_qpos.push(qpos.clone());
@@ -312,6 +347,7 @@ pub fn retarget(
         human_stature,
         iterations as f64 / frames as f64,
     );
+    let report = QualityReport { collision_held_frames: held, ..report };
     Ok(Retargeted { motion, report })
 }
 
@@ -435,5 +471,6 @@ fn quality(
         foot_slide_p95_m_per_sec: percentile(&mut slides, 0.95),
         foot_float_median_m: median(&mut floats),
         self_collisions,
+        collision_held_frames: 0,
     }
 }

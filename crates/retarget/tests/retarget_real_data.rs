@@ -1,6 +1,6 @@
 //! Every BVH clip in the shared mocap set retargets onto the G1 within its joint position and
 //! velocity limits, on the floor, with its feet still while they are down and, on the walking,
-//! boxing and dance clips, (almost) without self-collision.
+//! boxing and dance clips, without self-collision.
 
 use understudy_formats::bvh::{BvhOptions, read_bvh};
 use understudy_retarget::{RetargetMap, detect_preset, retarget};
@@ -17,7 +17,7 @@ fn every_shared_clip_retargets_within_limits() {
         let result = retarget(&robot, &map, &preset, &human).unwrap_or_else(|e| panic!("{name}: {e}"));
         let r = &result.report;
         eprintln!(
-            "{name:<40} {:>5} fr {:>4} fps {:<13} margin {:>6.3} speed/limit {:>5.2} kp err {:.3}/{:.3} m pen {:.4} contact {:.2} slide {:.3} m/s float {:.3} m it {:.1}",
+            "{name:<40} {:>5} fr {:>4} fps {:<13} margin {:>6.3} speed/limit {:>5.2} kp err {:.3}/{:.3} m pen {:.4} contact {:.2} slide {:.3} m/s float {:.3} m it {:.1} held {}",
             r.frames,
             r.fps,
             r.preset,
@@ -29,7 +29,8 @@ fn every_shared_clip_retargets_within_limits() {
             r.foot_contact_fraction,
             r.foot_slide_median_m_per_sec,
             r.foot_float_median_m,
-            r.ik_iterations_per_frame
+            r.ik_iterations_per_frame,
+            r.collision_held_frames
         );
         assert_eq!(result.motion.frames(), human.frames(), "{name}");
         assert!(r.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", r.tightest_joint);
@@ -46,11 +47,11 @@ fn every_shared_clip_retargets_within_limits() {
         );
         let lower = name.to_ascii_lowercase();
         if ["walk", "boxing", "dance"].iter().any(|kind| lower.contains(kind)) {
-            // Touches are undone within their frame where the solver can; what remains is rare:
-            // LAFAN1 walk4 brings a hand into the hip or the other hand in about 0.4 % of its
-            // frames (up to 6.6 cm deep in two moments), every other such clip has none.
-            let frames: usize = r.self_collisions.iter().map(|c| c.frames).sum();
-            assert!(frames * 100 <= r.frames, "{name}: {frames} self-collision frames: {:?}", r.self_collisions);
+            // Every touch is undone within its frame (LAFAN1 walk4's hands brushing its hips take
+            // up to 10 rounds of separation), or the frame holds the last untouched pose.
+            assert!(r.self_collisions.is_empty(), "{name}: self-collisions {:?}", r.self_collisions);
+            // A frame whose contact could not be separated holds the last pose; that stays rare.
+            assert!(r.collision_held_frames * 100 <= r.frames, "{name}: {} frames held", r.collision_held_frames);
         }
     }
 }
