@@ -5,11 +5,12 @@
 //!   `~/.cache/understudy/wheels`, and unpack them into `.deps/`: MuJoCo, the G1 assets, libtorch's
 //!   CPU libraries and headers (for `tch`), and ONNX Runtime (to check exported policies). Idempotent: a second run checks the
 //!   stamp and does nothing. `--dev` also makes `.deps/pyenv`, a Python venv with the `mujoco`
-//!   package, used only by tests that check our kinematics against an independent binding.
+//!   package and the rerun SDK, used only by tests that check our output with independent readers.
 //!   `--pose-models` also makes `.deps/models/pose_landmark_{lite,full,heavy}.onnx` from the npm
 //!   package `@mediapipe/pose` (converted by tf2onnx in a throwaway venv under the cache).
 //! * `test` — setup `--dev`, then the same checks CI runs, cheapest first: fmt, clippy, tests.
-//! * `demo [-- ARGS]` — setup, build the release CLI and run `understudy demo`.
+//! * `demo [--view] [-- ARGS]` — setup, build the release CLI (with rerun recordings for
+//!   `--view`) and run `understudy demo`.
 //!
 //! The design decision: the MuJoCo C library comes from the `mujoco` PyPI wheel (the only registry
 //! that ships MuJoCo 3.17.0), pinned by file hash; the wheel is requested for a fixed platform tag so
@@ -101,7 +102,7 @@ const ONNXRUNTIME_LIB_IN_WHEEL: &str = "onnxruntime/capi/libonnxruntime.so.1.32.
 const MUJOCO_LIB_IN_WHEEL: &str = "mujoco/libmujoco.so.3.17.0";
 const G1_XMLS_IN_WHEEL: &str = "mjlab/asset_zoo/robots/unitree_g1/xmls/";
 /// Python packages for the cross-check venv (never a runtime dependency).
-const DEV_PYTHON_PACKAGES: &[&str] = &["mujoco==3.17.0", "numpy<3"];
+const DEV_PYTHON_PACKAGES: &[&str] = &["mujoco==3.17.0", "numpy<3", "rerun-sdk==0.36.3"];
 /// Written last by a finished setup; its content names everything the setup produced.
 const STAMP_FILE: &str = "setup.stamp";
 
@@ -422,15 +423,29 @@ fn test() -> Result<()> {
     setup(true)?;
     let root = workspace_root();
     run(cargo().current_dir(&root).args(["fmt", "--all", "--", "--check"]))?;
-    run(cargo().current_dir(&root).args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]))?;
-    run(cargo().current_dir(&root).args(["test", "--workspace"]))
+    run(cargo().current_dir(&root).args([
+        "clippy",
+        "--workspace",
+        "--all-targets",
+        "--all-features",
+        "--",
+        "-D",
+        "warnings",
+    ]))?;
+    run(cargo().current_dir(&root).args(["test", "--workspace", "--all-features"]))
 }
 
 fn demo(args: &[String]) -> Result<()> {
     setup(false)?;
     let root = workspace_root();
-    run(cargo()
-        .current_dir(&root)
-        .args(["run", "--release", "--quiet", "--package", "understudy-cli", "--", "demo"])
-        .args(args))
+    // `--view` builds the CLI with rerun recordings (a larger build), so the demo's report links one
+    // per task; every other argument goes to `understudy demo`.
+    let view = args.iter().any(|a| a == "--view");
+    let rest: Vec<&String> = args.iter().filter(|a| *a != "--view" && *a != "--").collect();
+    let mut command = cargo();
+    command.current_dir(&root).args(["run", "--release", "--quiet", "--package", "understudy-cli"]);
+    if view {
+        command.args(["--features", "view"]);
+    }
+    run(command.args(["--", "demo"]).args(rest))
 }

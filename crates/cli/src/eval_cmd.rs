@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 use understudy_learn::VecEnv;
+use understudy_motion::{Quat, RobotMotion, Vec3};
 use understudy_track::{Done, Payload, TrackingReference};
 
 use crate::failure::{Failure, Outcome};
@@ -24,6 +25,8 @@ pub struct EvalArgs<'a> {
     pub json: bool,
     /// Record one joint of the first episode (the one the reference moves most) for a figure.
     pub trace: bool,
+    /// Record the first episode's whole executed motion (for `understudy view`).
+    pub rollout: bool,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -56,6 +59,9 @@ pub struct EvalReport {
     pub per_episode: Vec<EpisodeResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trace: Option<understudy_report::JointTrace>,
+    /// The first episode as executed, at the control rate (with [`EvalArgs::rollout`]).
+    #[serde(skip)]
+    pub rollout: Option<RobotMotion>,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -109,6 +115,8 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         reference_rad: Vec::new(),
         policy_rad: Vec::new(),
     });
+    // The first episode as executed: root position, orientation and joints per step.
+    let mut executed: Vec<(Vec3, Quat, Vec<f64>)> = Vec::new();
     let n = args.episodes;
     let mut sums = vec![Sums::default(); n];
     let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
@@ -142,6 +150,14 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
                     s.joints += qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
                         / joints.len() as f64;
                     s.steps += 1;
+                    if i == 0 && args.rollout {
+                        let root = Quat::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6]));
+                        executed.push((
+                            Vec3::new(qpos[0], qpos[1], qpos[2]),
+                            root,
+                            qpos_index.iter().map(|&k| qpos[k]).collect(),
+                        ));
+                    }
                     if let (0, Some(j), Some(trace)) = (i, traced, trace.as_mut()) {
                         trace.reference_rad.push(joints[j]);
                         trace.policy_rad.push(qpos[qpos_index[j]]);
@@ -169,6 +185,19 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             break;
         }
     }
+    let rollout = match (args.rollout, executed.len()) {
+        (false, _) | (true, 0) => None,
+        (true, _) => Some(
+            RobotMotion::new(
+                reference.fps(),
+                robot.joint_names().clone(),
+                executed.iter().map(|e| e.0).collect(),
+                executed.iter().map(|e| e.1).collect(),
+                executed.iter().flat_map(|e| e.2.iter().copied()).collect(),
+            )
+            .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))?,
+        ),
+    };
     let per_episode: Vec<EpisodeResult> = results.into_iter().flatten().collect();
     let count = per_episode.len().max(1) as f64;
     let mean = |f: &dyn Fn(&Errors) -> f64| per_episode.iter().map(|e| f(&e.errors)).sum::<f64>() / count;
@@ -188,6 +217,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         },
         per_episode,
         trace,
+        rollout,
     };
     Ok(report)
 }
@@ -206,8 +236,12 @@ fn most_moving_joint(reference: &TrackingReference) -> Option<usize> {
         .map(|(j, _)| j)
 }
 
-pub fn run(args: &EvalArgs<'_>) -> Outcome {
+pub fn run(args: &EvalArgs<'_>, rollout_path: Option<&Path>) -> Outcome {
     let report = evaluate(args)?;
+    if let (Some(path), Some(rollout)) = (rollout_path, &report.rollout) {
+        write_rollout(path, rollout, args)?;
+        eprintln!("wrote {} ({} steps of the first episode)", path.display(), rollout.frames());
+    }
     let payload_kg = report.payload_kg;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
@@ -230,4 +264,14 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
     Ok(())
+}
+
+/// Writes an executed episode in the format `path`'s extension names.
+pub fn write_rollout(path: &Path, rollout: &RobotMotion, args: &EvalArgs<'_>) -> Outcome {
+    let format = crate::convert::format_from_extension(path).ok_or_else(|| {
+        Failure::new(format!("{}: unknown motion format", path.display()), "use .npz, .csv, .pkl or .umotion")
+    })?;
+    let run = Run::open(args.run)?;
+    let robot = understudy_robot::Robot::from_name(&run.read_args().robot)?;
+    crate::convert::write_robot(path, format, rollout, &robot)
 }

@@ -39,3 +39,10 @@ impl From<understudy_learn::LearnError> for Failure {
         Self { hint: e.hint(), message: e.to_string() }
     }
 }
+
+#[cfg(feature = "view")]
+impl From<understudy_view::ViewError> for Failure {
+    fn from(e: understudy_view::ViewError) -> Self {
+        Self { hint: e.hint(), message: e.to_string() }
+    }
+}

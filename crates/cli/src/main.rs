@@ -23,6 +23,7 @@ mod retarget_cmd;
 mod robot_cmd;
 mod stitch_cmd;
 mod train_cmd;
+mod view_cmd;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -56,6 +57,26 @@ enum Command {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+    },
+    /// Write a rerun recording (.rrd) of motion files side by side on one timeline: human
+    /// skeletons, robot motions as the robot's meshes, policy rollouts (`eval --rollout`).
+    /// Needs the `view` feature.
+    View {
+        /// Motion files in any format `inspect` reads; the first robot motion is drawn grey, later
+        /// ones orange, human motion blue.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// The recording to write (default: the first file with .rrd).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Metres between neighbouring motions along y; 0 draws them in the same place.
+        #[arg(long, default_value_t = 1.0)]
+        spacing: f64,
+        /// Start the rerun viewer on the recording (`rerun` on PATH: `pip install rerun-sdk==0.36.3`).
+        #[arg(long)]
+        open: bool,
+        #[command(flatten)]
+        read: ReadArgs,
     },
     /// Convert a motion between formats (robot: npz, csv, pkl, native; human: bvh, native).
     Convert {
@@ -180,6 +201,10 @@ enum Command {
         /// No start noise and no domain randomization.
         #[arg(long)]
         clean: bool,
+        /// Also write the first episode as executed (any robot-motion format, by extension), for
+        /// `understudy view ROLLOUT MOTION`.
+        #[arg(long)]
+        rollout: Option<PathBuf>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -401,6 +426,9 @@ fn main() -> ExitCode {
         Command::Robot { command: RobotCommand::Show { robot, json } } => robot_cmd::show(&robot, json),
         Command::Robot { command: RobotCommand::Mjcf { robot, output } } => robot_cmd::mjcf(&robot, &output),
         Command::Inspect { file, read, json } => inspect::run(&file, &read, json),
+        Command::View { files, output, spacing, open, read } => {
+            view_cmd::run(view_cmd::ViewArgs { files: &files, output: output.as_deref(), spacing, open, read: &read })
+        }
         Command::Convert { input, output, to, fps, read } => convert::run(&input, &output, to, fps, &read),
         Command::Retarget { inputs, output, to, map, preset, json, read } => {
             retarget_cmd::run(retarget_cmd::RetargetArgs {
@@ -451,8 +479,8 @@ fn main() -> ExitCode {
             threads,
             read: &read,
         }),
-        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, json } => {
-            eval_cmd::run(&eval_cmd::EvalArgs {
+        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, rollout, json } => eval_cmd::run(
+            &eval_cmd::EvalArgs {
                 run: &run,
                 motion: motion.as_deref(),
                 episodes,
@@ -461,8 +489,10 @@ fn main() -> ExitCode {
                 clean,
                 json,
                 trace: false,
-            })
-        }
+                rollout: rollout.is_some(),
+            },
+            rollout.as_deref(),
+        ),
         Command::Export { run, output } => export_cmd::run(&run, &output),
         Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, json } } => {
             extract_cmd::bench(&video, &model, threads, fps, json)

@@ -64,7 +64,13 @@ fn artefacts(run: &Path) -> BTreeMap<String, String> {
             if path.is_dir() {
                 walk(&path, base, out);
             } else if path.file_name().is_some_and(|n| n != "training.csv") {
-                let digest = format!("{:x}", Sha256::digest(std::fs::read(&path).unwrap()));
+                // A rerun recording carries a random recording id and the times it was written:
+                // only its presence is compared.
+                let digest = if path.extension().is_some_and(|e| e == "rrd") {
+                    "a rerun recording".to_owned()
+                } else {
+                    format!("{:x}", Sha256::digest(std::fs::read(&path).unwrap()))
+                };
                 out.insert(path.strip_prefix(base).unwrap().display().to_string(), digest);
             }
         }
@@ -74,6 +80,13 @@ fn artefacts(run: &Path) -> BTreeMap<String, String> {
     let batch = std::fs::read(run.join("batch.csv")).unwrap();
     out.insert("batch.csv".into(), format!("{:x}", Sha256::digest(batch)));
     out
+}
+
+/// The steps of the first task's evaluation episodes' reference (from `eval.json`).
+fn report_steps(run: &Path) -> usize {
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("tasks/wave/eval.json")).unwrap()).unwrap();
+    eval["reference_steps"].as_u64().unwrap() as usize
 }
 
 /// Whether a training in progress has finished writing a checkpoint (`iter_N/trainer.json`; one
@@ -116,10 +129,30 @@ fn a_run_keeps_the_plausible_clips_and_says_why_it_dropped_the_other() {
         "{batch}"
     );
     assert!(batch.contains("squat,a person does a bodyweight squat,1,1,1.000,\n"), "{batch}");
-    for file in
-        ["wave/sequence.npz", "wave/policy.onnx", "wave/eval.json", "wave/clips/wave_a.npz", "squat/policy.onnx"]
-    {
+    for file in [
+        "wave/sequence.npz",
+        "wave/policy.onnx",
+        "wave/eval.json",
+        "wave/rollout.npz",
+        "wave/clips/wave_a.npz",
+        "squat/policy.onnx",
+    ] {
         assert!(run.join("tasks").join(file).is_file(), "{file} missing:\n{stdout}");
+    }
+    // The rollout is the first evaluation episode as executed, at the trainers' 50 fps.
+    let rollout = run.join("tasks/wave/rollout.npz");
+    let inspected =
+        Command::new(env!("CARGO_BIN_EXE_understudy")).arg("inspect").arg(&rollout).arg("--json").output().unwrap();
+    let inspected: serde_json::Value = serde_json::from_slice(&inspected.stdout).unwrap();
+    assert_eq!(inspected["fps"], 50.0, "{inspected}");
+    let steps = report_steps(run);
+    assert!(inspected["frames"].as_u64().unwrap() as usize <= steps, "{inspected} vs {steps} steps");
+    #[cfg(feature = "view")]
+    {
+        let recording = run.join("tasks/wave/recording.rrd");
+        assert!(recording.is_file(), "no recording:\n{stdout}");
+        let html = std::fs::read_to_string(run.join("report.html")).unwrap();
+        assert!(html.contains("tasks/wave/recording.rrd"), "the report does not link the recording");
     }
     assert!(run.join("tasks/wave/clips/rejected/wave_glitch.npz").is_file());
     // Two kept clips make one stitched sequence with one seam; the squat's single clip is its own.
@@ -206,7 +239,7 @@ fn killed_at_random_stages_the_pipeline_resumes_to_identical_artefacts() {
     // A run with nothing changed does no stage again.
     let again = finish(tasks, &run);
     for line in stage_lines(&again) {
-        let work = ["retarget", "stitch", "eval", "export"].iter().any(|w| line.contains(&format!("] {w}")));
+        let work = ["retarget", "stitch", "eval", "export", "view"].iter().any(|w| line.contains(&format!("] {w}")));
         assert!(!work || line.contains("(done earlier)"), "redone: {line}\n{again}");
     }
     assert!(!again.contains("training g1"), "training ran again:\n{again}");

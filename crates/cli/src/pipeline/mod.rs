@@ -93,6 +93,9 @@ struct ClipOutcome {
     robot_motion: Option<PathBuf>,
     /// The video with the landmarks and skeleton drawn, for clips from video.
     overlay: Option<PathBuf>,
+    /// The human motion the clip was retargeted from.
+    #[cfg_attr(not(feature = "view"), allow(dead_code))]
+    human: Option<PathBuf>,
     reasons: Vec<String>,
 }
 
@@ -164,7 +167,7 @@ pub fn run(args: &PipelineArgs<'_>) -> Outcome {
     };
     for (t, task) in tasks.iter().enumerate() {
         let mine: Vec<&ClipOutcome> = outcomes.iter().filter(|o| o.clip.task == t).collect();
-        report.tasks.push(task_stages(&store, &file, task, &mine, &read, args.output)?);
+        report.tasks.push(task_stages(&store, &file, task, &mine, &robot, &read, args.output)?);
     }
     report.wall_secs = started.elapsed().as_secs_f64();
     report.notes.push(format!(
@@ -429,7 +432,7 @@ fn clip_stages(
             }
             None => (None, None),
         };
-        let Human { video, overlay, failure, .. } = human;
+        let Human { video, overlay, failure, motion: human } = human;
         let reasons = match (&failure, &retargeted) {
             (Some(f), _) => vec![f.clone()],
             (None, Some(r)) => match (&r.failure, &r.speeds) {
@@ -443,7 +446,7 @@ fn clip_stages(
         };
         let verdict = if reasons.is_empty() { "kept".to_owned() } else { format!("rejected: {}", reasons.join("; ")) };
         say(&tasks[clip.task].name, &format!("judge {}", clip.name), &verdict);
-        outcomes.push(ClipOutcome { clip: clip.clone(), video, retargeted, robot_motion, overlay, reasons });
+        outcomes.push(ClipOutcome { clip: clip.clone(), video, retargeted, robot_motion, overlay, human, reasons });
     }
     Ok(outcomes)
 }
@@ -491,6 +494,7 @@ fn task_stages(
     file: &TasksFile,
     task: &Task,
     clips: &[&ClipOutcome],
+    robot: &Robot,
     read: &ReadArgs,
     run_dir: &Path,
 ) -> Result<TaskReport, Failure> {
@@ -586,7 +590,8 @@ fn task_stages(
     say(name, "train", &format!("iteration {}{}", t.iterations, cached(trained.cached)));
     report.training = Some(outputs::training_report(&trained.dir, t.envs)?);
 
-    let eval_key = Store::key("eval", &(&train_key, t.eval_episodes));
+    // The rollout file is part of the key: stores from before it was written redo the stage.
+    let eval_key = Store::key("eval", &(&train_key, t.eval_episodes, outputs::ROLLOUT_FILE));
     let evaluated = store.run("eval", &eval_key, false, |dir| {
         let mut e = crate::eval_cmd::evaluate(&crate::eval_cmd::EvalArgs {
             run: &trained.dir,
@@ -597,7 +602,11 @@ fn task_stages(
             clean: false,
             json: false,
             trace: true,
+            rollout: true,
         })?;
+        if let Some(rollout) = &e.rollout {
+            crate::convert::write_mjlab_npz(&dir.join(outputs::ROLLOUT_FILE), rollout, robot)?;
+        }
         e.motion = outputs::SEQUENCE_FILE.into();
         let text = serde_json::to_string_pretty(&e).map_err(|e| Failure::new(e.to_string(), ""))?;
         crate::policy_run::write_text(&dir.join(outputs::EVAL_FILE), &text)?;
@@ -633,6 +642,28 @@ fn task_stages(
     say(name, "export", &format!("policy.onnx{}", cached(exported.cached)));
     report.artefacts =
         outputs::publish_task(&task_dir, &stitched.dir, &trained.dir, &evaluated.dir, &exported.dir, run_dir)?;
+    #[cfg(feature = "view")]
+    {
+        let humans: Vec<&PathBuf> =
+            clips.iter().filter(|o| o.reasons.is_empty()).filter_map(|o| o.human.as_ref()).collect();
+        let mut human_hashes = Vec::new();
+        for path in &humans {
+            human_hashes.push(file_sha256(path)?);
+        }
+        let view_key = Store::key("view", &(&eval_key, &human_hashes));
+        let recorded = store.run("view", &view_key, false, |dir| {
+            outputs::record_task(
+                &dir.join(outputs::RECORDING_FILE),
+                robot,
+                &sequence_path,
+                &evaluated.dir.join(outputs::ROLLOUT_FILE),
+                &humans,
+                read,
+            )
+        })?;
+        say(name, "view", &format!("{}{}", outputs::RECORDING_FILE, cached(recorded.cached)));
+        report.artefacts.extend(outputs::publish_recording(&task_dir, &recorded.dir, run_dir)?);
+    }
     Ok(report)
 }
 

@@ -15,6 +15,11 @@ pub const SEQUENCE_FILE: &str = "sequence.npz";
 pub const SEGMENTS_FILE: &str = "sequence.segments.json";
 pub const EVAL_FILE: &str = "eval.json";
 pub const POLICY_FILE: &str = "policy.onnx";
+/// The first evaluation episode as executed (mjlab npz at 50 fps).
+pub const ROLLOUT_FILE: &str = "rollout.npz";
+/// The task's rerun recording: kept human clips, the reference sequence and the rollout.
+#[cfg(feature = "view")]
+pub const RECORDING_FILE: &str = "recording.rrd";
 
 fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
     if let Some(parent) = path.parent() {
@@ -163,6 +168,7 @@ pub fn publish_task(
         ("segments", stitch_dir.join(SEGMENTS_FILE), SEGMENTS_FILE),
         ("policy (ONNX)", export_dir.join(POLICY_FILE), POLICY_FILE),
         ("evaluation", eval_dir.join(EVAL_FILE), EVAL_FILE),
+        ("policy rollout (mjlab npz)", eval_dir.join(ROLLOUT_FILE), ROLLOUT_FILE),
         ("training curve", train_dir.join(crate::policy_run::CURVES_FILE), crate::policy_run::CURVES_FILE),
     ];
     let mut links = Vec::new();
@@ -204,4 +210,46 @@ pub fn write_run_files(run_dir: &Path, report: &RunReport) -> Result<(), Failure
     let html = understudy_report::render_html(report)
         .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy"))?;
     write_bytes(&run_dir.join("report.html"), html.as_bytes())
+}
+
+/// Writes the task's recording: the reference sequence (grey) and the policy's rollout (orange)
+/// in the same place, each kept human clip (blue) beside them, all from time 0.
+#[cfg(feature = "view")]
+pub fn record_task(
+    output: &Path,
+    robot: &understudy_robot::Robot,
+    sequence: &Path,
+    rollout: &Path,
+    humans: &[&PathBuf],
+    read: &ReadArgs,
+) -> Result<(), Failure> {
+    use understudy_motion::Vec3;
+    use understudy_view::{Recording, palette};
+
+    let robot_motion = |path: &Path| -> Result<understudy_motion::RobotMotion, Failure> {
+        match input::read(path, read)?.loaded.motion {
+            AnyMotion::Robot(m) => Ok(m),
+            AnyMotion::Human(_) => Err(Failure::new(format!("{} holds human motion", path.display()), "")),
+        }
+    };
+    let mut recording = Recording::create(output, "understudy pipeline")?;
+    recording.robot("reference", robot, &robot_motion(sequence)?, Vec3::zeros(), palette::REFERENCE)?;
+    if rollout.is_file() {
+        recording.robot("policy", robot, &robot_motion(rollout)?, Vec3::zeros(), palette::POLICY)?;
+    }
+    for (k, path) in humans.iter().enumerate() {
+        let AnyMotion::Human(human) = input::read(path, read)?.loaded.motion else { continue };
+        let name = format!("human_{k}_{}", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default());
+        recording.human(&name, &human, Vec3::new(0.0, 1.5 * (k + 1) as f64, 0.0), palette::HUMAN)?;
+    }
+    recording.finish()?;
+    Ok(())
+}
+
+/// Copies the recording into the task folder; its link for the report.
+#[cfg(feature = "view")]
+pub fn publish_recording(task_dir: &Path, view_dir: &Path, run_dir: &Path) -> Result<Vec<(String, String)>, Failure> {
+    let to = task_dir.join(RECORDING_FILE);
+    copy(&view_dir.join(RECORDING_FILE), &to)?;
+    Ok(vec![("rerun recording (`rerun FILE`)".to_owned(), relative(&to, run_dir))])
 }
