@@ -25,8 +25,9 @@ pub struct EvalArgs<'a> {
     pub json: bool,
     /// Record one joint of the first episode (the one the reference moves most) for a figure.
     pub trace: bool,
-    /// Record the first episode's whole executed motion (for `understudy view`).
-    pub rollout: bool,
+    /// Write the first episode as executed here, in the format its extension names (for
+    /// `understudy view`).
+    pub rollout: Option<&'a Path>,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -59,9 +60,6 @@ pub struct EvalReport {
     pub per_episode: Vec<EpisodeResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trace: Option<understudy_report::JointTrace>,
-    /// The first episode as executed, at the control rate (with [`EvalArgs::rollout`]).
-    #[serde(skip)]
-    pub rollout: Option<RobotMotion>,
 }
 
 #[derive(Default, Clone, Copy)]
@@ -115,8 +113,8 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         reference_rad: Vec::new(),
         policy_rad: Vec::new(),
     });
-    // The first episode as executed: root position, orientation and joints per step.
-    let mut executed: Vec<(Vec3, Quat, Vec<f64>)> = Vec::new();
+    // The first episode as executed, with `--rollout`: root position, orientation, joints per step.
+    let (mut root_pos, mut root_quat, mut joint_pos): (Vec<Vec3>, Vec<Quat>, Vec<f64>) = Default::default();
     let n = args.episodes;
     let mut sums = vec![Sums::default(); n];
     let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
@@ -150,13 +148,11 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
                     s.joints += qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
                         / joints.len() as f64;
                     s.steps += 1;
-                    if i == 0 && args.rollout {
-                        let root = Quat::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6]));
-                        executed.push((
-                            Vec3::new(qpos[0], qpos[1], qpos[2]),
-                            root,
-                            qpos_index.iter().map(|&k| qpos[k]).collect(),
-                        ));
+                    if i == 0 && args.rollout.is_some() {
+                        root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
+                        root_quat
+                            .push(Quat::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6])));
+                        joint_pos.extend(qpos_index.iter().map(|&k| qpos[k]));
                     }
                     if let (0, Some(j), Some(trace)) = (i, traced, trace.as_mut()) {
                         trace.reference_rad.push(joints[j]);
@@ -185,19 +181,16 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             break;
         }
     }
-    let rollout = match (args.rollout, executed.len()) {
-        (false, _) | (true, 0) => None,
-        (true, _) => Some(
-            RobotMotion::new(
-                reference.fps(),
-                robot.joint_names().clone(),
-                executed.iter().map(|e| e.0).collect(),
-                executed.iter().map(|e| e.1).collect(),
-                executed.iter().flat_map(|e| e.2.iter().copied()).collect(),
-            )
-            .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))?,
-        ),
-    };
+    if let Some(path) = args.rollout.filter(|_| !root_pos.is_empty()) {
+        let format = crate::convert::format_from_extension(path).ok_or_else(|| {
+            Failure::new(format!("{}: unknown motion format", path.display()), "use .npz, .csv, .pkl or .umotion")
+        })?;
+        let steps = root_pos.len();
+        let rollout = RobotMotion::new(reference.fps(), robot.joint_names().clone(), root_pos, root_quat, joint_pos)
+            .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))?;
+        crate::convert::write_robot(path, format, &rollout, &robot)?;
+        eprintln!("wrote {} ({steps} steps of the first episode)", path.display());
+    }
     let per_episode: Vec<EpisodeResult> = results.into_iter().flatten().collect();
     let count = per_episode.len().max(1) as f64;
     let mean = |f: &dyn Fn(&Errors) -> f64| per_episode.iter().map(|e| f(&e.errors)).sum::<f64>() / count;
@@ -217,7 +210,6 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         },
         per_episode,
         trace,
-        rollout,
     };
     Ok(report)
 }
@@ -236,12 +228,8 @@ fn most_moving_joint(reference: &TrackingReference) -> Option<usize> {
         .map(|(j, _)| j)
 }
 
-pub fn run(args: &EvalArgs<'_>, rollout_path: Option<&Path>) -> Outcome {
+pub fn run(args: &EvalArgs<'_>) -> Outcome {
     let report = evaluate(args)?;
-    if let (Some(path), Some(rollout)) = (rollout_path, &report.rollout) {
-        write_rollout(path, rollout, args)?;
-        eprintln!("wrote {} ({} steps of the first episode)", path.display(), rollout.frames());
-    }
     let payload_kg = report.payload_kg;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
@@ -264,14 +252,4 @@ pub fn run(args: &EvalArgs<'_>, rollout_path: Option<&Path>) -> Outcome {
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
     Ok(())
-}
-
-/// Writes an executed episode in the format `path`'s extension names.
-pub fn write_rollout(path: &Path, rollout: &RobotMotion, args: &EvalArgs<'_>) -> Outcome {
-    let format = crate::convert::format_from_extension(path).ok_or_else(|| {
-        Failure::new(format!("{}: unknown motion format", path.display()), "use .npz, .csv, .pkl or .umotion")
-    })?;
-    let run = Run::open(args.run)?;
-    let robot = understudy_robot::Robot::from_name(&run.read_args().robot)?;
-    crate::convert::write_robot(path, format, rollout, &robot)
 }

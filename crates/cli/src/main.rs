@@ -479,8 +479,8 @@ fn main() -> ExitCode {
             threads,
             read: &read,
         }),
-        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, rollout, json } => eval_cmd::run(
-            &eval_cmd::EvalArgs {
+        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, rollout, json } => {
+            eval_cmd::run(&eval_cmd::EvalArgs {
                 run: &run,
                 motion: motion.as_deref(),
                 episodes,
@@ -489,10 +489,9 @@ fn main() -> ExitCode {
                 clean,
                 json,
                 trace: false,
-                rollout: rollout.is_some(),
-            },
-            rollout.as_deref(),
-        ),
+                rollout: rollout.as_deref(),
+            })
+        }
         Command::Export { run, output } => export_cmd::run(&run, &output),
         Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, json } } => {
             extract_cmd::bench(&video, &model, threads, fps, json)

@@ -107,6 +107,7 @@ impl Recording {
                 .with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(color[0], color[1], color[2], color[3]));
             self.check(self.stream.log_static(path, &rendered))?;
         }
+        let bodies: Vec<String> = robot.body_names().iter().map(|b| format!("{entity}/{b}")).collect();
         let mut kinematics = Kinematics::new(robot);
         let dt = motion.fps().frame_time_secs();
         for frame in 0..motion.frames() {
@@ -117,12 +118,12 @@ impl Recording {
                 motion.joint_pos_at(frame),
             );
             kinematics.forward();
-            for (body, body_name) in robot.body_names().iter().enumerate() {
+            for (body, path) in bodies.iter().enumerate() {
                 let transform = rerun::Transform3D::from_translation_rotation(
                     to_f32(&kinematics.body_pos(body)),
                     rerun::Quaternion::from_xyzw(xyzw(&kinematics.body_quat(body))),
                 );
-                self.check(self.stream.log(format!("{entity}/{body_name}"), &transform))?;
+                self.check(self.stream.log(path.as_str(), &transform))?;
             }
         }
         Ok(())
@@ -135,17 +136,18 @@ impl Recording {
         let bones: Vec<(usize, usize)> =
             skeleton.joints().iter().enumerate().filter_map(|(j, joint)| joint.parent.map(|p| (p, j))).collect();
         let rgba = rerun::Color::from_unmultiplied_rgba(color[0], color[1], color[2], color[3]);
+        let (joints_path, bones_path) = (format!("{entity}/joints"), format!("{entity}/bones"));
         let dt = human.fps().frame_time_secs();
         for frame in 0..human.frames() {
             self.stream.set_duration_secs("time", frame as f64 * dt);
             let at = |j: usize| to_f32(&(human.position(frame, j) + offset));
             let joints =
                 rerun::Points3D::new((0..skeleton.joints().len()).map(at)).with_radii([0.02]).with_colors([rgba]);
-            self.check(self.stream.log(format!("{entity}/joints"), &joints))?;
+            self.check(self.stream.log(joints_path.as_str(), &joints))?;
             let segments = rerun::LineStrips3D::new(bones.iter().map(|&(p, c)| [at(p), at(c)]))
                 .with_radii([0.01])
                 .with_colors([rgba]);
-            self.check(self.stream.log(format!("{entity}/bones"), &segments))?;
+            self.check(self.stream.log(bones_path.as_str(), &segments))?;
         }
         Ok(())
     }

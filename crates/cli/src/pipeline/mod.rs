@@ -167,7 +167,7 @@ pub fn run(args: &PipelineArgs<'_>) -> Outcome {
     };
     for (t, task) in tasks.iter().enumerate() {
         let mine: Vec<&ClipOutcome> = outcomes.iter().filter(|o| o.clip.task == t).collect();
-        report.tasks.push(task_stages(&store, &file, task, &mine, &robot, &read, args.output)?);
+        report.tasks.push(task_stages(&store, &file, task, &mine, &read, args.output)?);
     }
     report.wall_secs = started.elapsed().as_secs_f64();
     report.notes.push(format!(
@@ -494,7 +494,6 @@ fn task_stages(
     file: &TasksFile,
     task: &Task,
     clips: &[&ClipOutcome],
-    robot: &Robot,
     read: &ReadArgs,
     run_dir: &Path,
 ) -> Result<TaskReport, Failure> {
@@ -602,11 +601,8 @@ fn task_stages(
             clean: false,
             json: false,
             trace: true,
-            rollout: true,
+            rollout: Some(&dir.join(outputs::ROLLOUT_FILE)),
         })?;
-        if let Some(rollout) = &e.rollout {
-            crate::convert::write_mjlab_npz(&dir.join(outputs::ROLLOUT_FILE), rollout, robot)?;
-        }
         e.motion = outputs::SEQUENCE_FILE.into();
         let text = serde_json::to_string_pretty(&e).map_err(|e| Failure::new(e.to_string(), ""))?;
         crate::policy_run::write_text(&dir.join(outputs::EVAL_FILE), &text)?;
@@ -654,7 +650,6 @@ fn task_stages(
         let recorded = store.run("view", &view_key, false, |dir| {
             outputs::record_task(
                 &dir.join(outputs::RECORDING_FILE),
-                robot,
                 &sequence_path,
                 &evaluated.dir.join(outputs::ROLLOUT_FILE),
                 &humans,

@@ -15,7 +15,7 @@ pub const SEQUENCE_FILE: &str = "sequence.npz";
 pub const SEGMENTS_FILE: &str = "sequence.segments.json";
 pub const EVAL_FILE: &str = "eval.json";
 pub const POLICY_FILE: &str = "policy.onnx";
-/// The first evaluation episode as executed (mjlab npz at 50 fps).
+/// The first evaluation episode as executed (mjlab npz at the control rate, 50 fps for the G1).
 pub const ROLLOUT_FILE: &str = "rollout.npz";
 /// The task's rerun recording: kept human clips, the reference sequence and the rollout.
 #[cfg(feature = "view")]
@@ -217,7 +217,6 @@ pub fn write_run_files(run_dir: &Path, report: &RunReport) -> Result<(), Failure
 #[cfg(feature = "view")]
 pub fn record_task(
     output: &Path,
-    robot: &understudy_robot::Robot,
     sequence: &Path,
     rollout: &Path,
     humans: &[&PathBuf],
@@ -226,16 +225,12 @@ pub fn record_task(
     use understudy_motion::Vec3;
     use understudy_view::{Recording, palette};
 
-    let robot_motion = |path: &Path| -> Result<understudy_motion::RobotMotion, Failure> {
-        match input::read(path, read)?.loaded.motion {
-            AnyMotion::Robot(m) => Ok(m),
-            AnyMotion::Human(_) => Err(Failure::new(format!("{} holds human motion", path.display()), "")),
-        }
-    };
     let mut recording = Recording::create(output, "understudy pipeline")?;
-    recording.robot("reference", robot, &robot_motion(sequence)?, Vec3::zeros(), palette::REFERENCE)?;
+    let (reference, robot) = read_robot(sequence, read)?;
+    recording.robot("reference", &robot, &reference, Vec3::zeros(), palette::REFERENCE)?;
     if rollout.is_file() {
-        recording.robot("policy", robot, &robot_motion(rollout)?, Vec3::zeros(), palette::POLICY)?;
+        let (policy, _) = read_robot(rollout, read)?;
+        recording.robot("policy", &robot, &policy, Vec3::zeros(), palette::POLICY)?;
     }
     for (k, path) in humans.iter().enumerate() {
         let AnyMotion::Human(human) = input::read(path, read)?.loaded.motion else { continue };
