@@ -28,6 +28,10 @@ pub struct EvalArgs<'a> {
     /// Write the first episode as executed here, in the format its extension names (for
     /// `understudy view`).
     pub rollout: Option<&'a Path>,
+    /// Write the evaluation's figures (PNG) into this folder.
+    pub plots: Option<&'a Path>,
+    /// Write a rerun recording of the reference and the first episode here (the `view` feature).
+    pub recording: Option<&'a Path>,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -60,6 +64,52 @@ pub struct EvalReport {
     pub per_episode: Vec<EpisodeResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trace: Option<understudy_report::JointTrace>,
+    #[serde(skip)]
+    pub first: FirstEpisode,
+}
+
+impl EvalReport {
+    /// Mean and standard deviation over the episodes of one of their errors.
+    pub fn mean_and_spread(&self, error: fn(&Errors) -> f64) -> (f64, f64) {
+        let n = self.per_episode.len().max(1) as f64;
+        let mean = self.per_episode.iter().map(|e| error(&e.errors)).sum::<f64>() / n;
+        let var = self.per_episode.iter().map(|e| (error(&e.errors) - mean).powi(2)).sum::<f64>() / n;
+        (mean, var.sqrt())
+    }
+}
+
+/// The first episode as executed, step by step, beside the reference at the same steps.
+#[derive(Debug, Clone, Default)]
+pub struct FirstEpisode {
+    /// Seconds per step.
+    pub dt: f64,
+    pub joint_names: Vec<String>,
+    /// Indices into `joint_names` of the robot's `upper_body` and `lower_body` joint groups.
+    pub upper_joints: Vec<usize>,
+    pub lower_joints: Vec<usize>,
+    /// Hands and feet, in the order of the heights below.
+    pub end_effector_names: Vec<String>,
+    pub root_pos: Vec<Vec3>,
+    pub root_quat: Vec<Quat>,
+    /// Steps × joints.
+    pub joint_pos: Vec<f64>,
+    pub reference_joint_pos: Vec<f64>,
+    /// Steps × end effectors: world height (m).
+    pub end_effector_z: Vec<f64>,
+    pub reference_end_effector_z: Vec<f64>,
+    /// Steps × joints: applied torque (N·m; one actuator per joint, in joint order).
+    pub torques: Vec<f64>,
+}
+
+impl FirstEpisode {
+    pub fn steps(&self) -> usize {
+        self.root_pos.len()
+    }
+
+    /// Column `k` of a steps × `width` table.
+    pub fn column(table: &[f64], width: usize, k: usize) -> impl Iterator<Item = f64> + '_ {
+        table.chunks_exact(width.max(1)).map(move |row| row[k])
+    }
 }
 
 #[derive(Default, Clone, Copy)]
@@ -75,6 +125,16 @@ struct Sums {
 pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     if args.episodes == 0 {
         return Err(Failure::new("--episodes must be at least 1", "e.g. `--episodes 16`"));
+    }
+    if let Some(path) = args.recording {
+        crate::view_cmd::require_feature(path)?;
+        let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if !folder.is_dir() {
+            return Err(Failure::new(
+                format!("cannot write {}: {} is not a folder", path.display(), folder.display()),
+                "create the folder first, or write the recording elsewhere",
+            ));
+        }
     }
     let run = Run::open(args.run)?;
     let motion_path = args.motion.map_or_else(|| run.spec.motion.clone(), Path::to_path_buf);
@@ -106,15 +166,14 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     let upper_count = (spec.body_count - lower_count).max(1);
     let qpos_index: Vec<usize> = robot.joints().iter().map(|j| j.qpos_index).collect();
 
-    let traced = args.trace.then(|| most_moving_joint(&reference)).flatten();
-    let mut trace = traced.map(|j| understudy_report::JointTrace {
-        joint: robot.joints()[j].name.clone(),
-        dt_secs: 1.0 / reference.fps().get(),
-        reference_rad: Vec::new(),
-        policy_rad: Vec::new(),
-    });
-    // The first episode as executed, with `--rollout`: root position, orientation, joints per step.
-    let (mut root_pos, mut root_quat, mut joint_pos): (Vec<Vec3>, Vec<Quat>, Vec<f64>) = Default::default();
+    let mut first = FirstEpisode {
+        dt: 1.0 / reference.fps().get(),
+        joint_names: robot.joint_names().to_vec(),
+        upper_joints: robot.joint_group("upper_body").unwrap_or_default(),
+        lower_joints: robot.joint_group("lower_body").unwrap_or_default(),
+        end_effector_names: spec.end_effectors.iter().map(|&b| robot.body_names()[b].clone()).collect(),
+        ..FirstEpisode::default()
+    };
     let n = args.episodes;
     let mut sums = vec![Sums::default(); n];
     let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
@@ -148,15 +207,16 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
                     s.joints += qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
                         / joints.len() as f64;
                     s.steps += 1;
-                    if i == 0 && args.rollout.is_some() {
-                        root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
-                        root_quat
+                    if i == 0 {
+                        first.root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
+                        first
+                            .root_quat
                             .push(Quat::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6])));
-                        joint_pos.extend(qpos_index.iter().map(|&k| qpos[k]));
-                    }
-                    if let (0, Some(j), Some(trace)) = (i, traced, trace.as_mut()) {
-                        trace.reference_rad.push(joints[j]);
-                        trace.policy_rad.push(qpos[qpos_index[j]]);
+                        first.joint_pos.extend(qpos_index.iter().map(|&k| qpos[k]));
+                        first.reference_joint_pos.extend_from_slice(joints);
+                        first.end_effector_z.extend(spec.end_effectors.iter().map(|&e| actual[e].z));
+                        first.reference_end_effector_z.extend(spec.end_effectors.iter().map(|&e| target.pos[e].z));
+                        first.torques.extend_from_slice(env.env.actuator_force(i));
                     }
                 }
                 done => {
@@ -181,16 +241,37 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             break;
         }
     }
-    if let Some(path) = args.rollout.filter(|_| !root_pos.is_empty()) {
+    let rollout = || {
+        RobotMotion::new(
+            reference.fps(),
+            robot.joint_names().clone(),
+            first.root_pos.clone(),
+            first.root_quat.clone(),
+            first.joint_pos.clone(),
+        )
+        .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))
+    };
+    if let Some(path) = args.rollout.filter(|_| first.steps() > 0) {
         let format = crate::convert::format_from_extension(path).ok_or_else(|| {
             Failure::new(format!("{}: unknown motion format", path.display()), "use .npz, .csv, .pkl or .umotion")
         })?;
-        let steps = root_pos.len();
-        let rollout = RobotMotion::new(reference.fps(), robot.joint_names().clone(), root_pos, root_quat, joint_pos)
-            .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))?;
-        crate::convert::write_robot(path, format, &rollout, &robot)?;
-        eprintln!("wrote {} ({steps} steps of the first episode)", path.display());
+        crate::convert::write_robot(path, format, &rollout()?, &robot)?;
+        eprintln!("wrote {} ({} steps of the first episode)", path.display(), first.steps());
     }
+    if let Some(path) = args.recording.filter(|_| first.steps() > 0) {
+        #[cfg(feature = "view")]
+        record(path, &robot, &motion, &rollout()?)?;
+        eprintln!("wrote {} (the reference in grey, the first episode in orange)", path.display());
+    }
+    let trace = args.trace.then(|| most_moving_joint(&reference)).flatten().map(|j| {
+        let width = first.joint_names.len();
+        understudy_report::JointTrace {
+            joint: robot.joints()[j].name.clone(),
+            dt_secs: first.dt,
+            reference_rad: FirstEpisode::column(&first.reference_joint_pos, width, j).collect(),
+            policy_rad: FirstEpisode::column(&first.joint_pos, width, j).collect(),
+        }
+    });
     let per_episode: Vec<EpisodeResult> = results.into_iter().flatten().collect();
     let count = per_episode.len().max(1) as f64;
     let mean = |f: &dyn Fn(&Errors) -> f64| per_episode.iter().map(|e| f(&e.errors)).sum::<f64>() / count;
@@ -210,8 +291,20 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         },
         per_episode,
         trace,
+        first,
     };
     Ok(report)
+}
+
+/// The reference and the executed episode overlapped in one rerun recording.
+#[cfg(feature = "view")]
+fn record(path: &Path, robot: &understudy_robot::Robot, reference: &RobotMotion, rollout: &RobotMotion) -> Outcome {
+    use understudy_view::{Recording, palette};
+    let mut recording = Recording::create(path, "understudy eval")?;
+    recording.robot("reference", robot, reference, Vec3::zeros(), palette::REFERENCE)?;
+    recording.robot("policy", robot, rollout, Vec3::zeros(), palette::POLICY)?;
+    recording.finish()?;
+    Ok(())
 }
 
 /// The joint whose reference position spans the widest range.
@@ -231,6 +324,17 @@ fn most_moving_joint(reference: &TrackingReference) -> Option<usize> {
 pub fn run(args: &EvalArgs<'_>) -> Outcome {
     let report = evaluate(args)?;
     let payload_kg = report.payload_kg;
+    if let Some(dir) = args.plots {
+        // The torque figure compares against the same first episode without the payload.
+        let unloaded = if payload_kg > 0.0 {
+            let args = EvalArgs { episodes: 1, payload_kg: None, rollout: None, plots: None, recording: None, ..*args };
+            Some(evaluate(&args)?.first)
+        } else {
+            None
+        };
+        let written = crate::eval_figures::write(dir, &report, unloaded.as_ref())?;
+        eprintln!("wrote {} figures to {}", written.len(), dir.display());
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
         return Ok(());

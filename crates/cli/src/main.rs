@@ -9,6 +9,7 @@ mod bench_cmd;
 mod convert;
 mod demo;
 mod eval_cmd;
+mod eval_figures;
 mod export_cmd;
 mod extract_cmd;
 mod failure;
@@ -205,6 +206,14 @@ enum Command {
         /// `understudy view ROLLOUT MOTION`.
         #[arg(long)]
         rollout: Option<PathBuf>,
+        /// Write the seed paper's figures (PNG) into this folder: upper/lower joint positions and
+        /// wrist/ankle heights of the first episode against the reference, its joint torques
+        /// (against the same episode without the payload, with --payload-kg), and error bars.
+        #[arg(long, value_name = "DIR")]
+        plots: Option<PathBuf>,
+        /// Write a rerun recording of the reference and the first episode (the `view` feature).
+        #[arg(long, value_name = "OUT.rrd")]
+        recording: Option<PathBuf>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -479,7 +488,7 @@ fn main() -> ExitCode {
             threads,
             read: &read,
         }),
-        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, rollout, json } => {
+        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, rollout, plots, recording, json } => {
             eval_cmd::run(&eval_cmd::EvalArgs {
                 run: &run,
                 motion: motion.as_deref(),
@@ -490,6 +499,8 @@ fn main() -> ExitCode {
                 json,
                 trace: false,
                 rollout: rollout.as_deref(),
+                plots: plots.as_deref(),
+                recording: recording.as_deref(),
             })
         }
         Command::Export { run, output } => export_cmd::run(&run, &output),

@@ -6,6 +6,8 @@
 //! RUN_DIR/ppo.toml            the PPO config
 //! RUN_DIR/checkpoints/iter_N/ policy.safetensors + trainer.json (the newest two are kept)
 //! RUN_DIR/training.csv        one row per iteration
+//! RUN_DIR/training.png        its curves (reward, episode length, tracking errors)
+//! RUN_DIR/training.rrd        the same curves as a rerun recording (the `view` feature)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -16,6 +18,7 @@ use sha2::{Digest, Sha256};
 use understudy_formats::any::AnyMotion;
 use understudy_learn::{Episode, PpoConfig, StepEnd, TchActorCritic, Trainer, VecEnv};
 use understudy_motion::{Fps, RobotMotion};
+use understudy_report::{CurvePoint, TrainingReport};
 use understudy_robot::Robot;
 use understudy_track::{Done, EnvConfig, METRICS, ReferenceClip, TrackingEnv, TrackingReference};
 
@@ -27,6 +30,9 @@ pub const ENV_FILE: &str = "env.toml";
 pub const PPO_FILE: &str = "ppo.toml";
 pub const CHECKPOINTS: &str = "checkpoints";
 pub const CURVES_FILE: &str = "training.csv";
+pub const CURVES_FIGURE: &str = "training.png";
+#[cfg_attr(not(feature = "view"), allow(dead_code))]
+pub const CURVES_RECORDING: &str = "training.rrd";
 
 /// What a run was trained on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,6 +115,58 @@ impl Run {
         trainer.resume(&checkpoint)?;
         Ok((trainer, iteration))
     }
+}
+
+/// The training curves of a run folder's `training.csv`.
+pub fn read_training(run_dir: &Path, envs: usize) -> Result<TrainingReport, Failure> {
+    let path = run_dir.join(CURVES_FILE);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| io_failure(&path, e, "the run has not finished an iteration yet; train first"))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name);
+    let (iteration, samples, reward, length, body, joint) = (
+        column("iteration"),
+        column("samples"),
+        column("mean_step_reward"),
+        column("episode_length"),
+        column("body_pos_error_m"),
+        column("joint_pos_error_rad"),
+    );
+    let mut report = TrainingReport { envs, ..TrainingReport::default() };
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let get = |c: Option<usize>| c.and_then(|c| cells.get(c)).and_then(|v| v.parse::<f64>().ok());
+        let Some(i) = get(iteration) else { continue };
+        report.iterations = i as u64;
+        report.samples = get(samples).unwrap_or(0.0) as u64;
+        report.curve.push(CurvePoint {
+            iteration: i as u64,
+            mean_step_reward: get(reward).unwrap_or(f64::NAN),
+            episode_length: get(length),
+            body_pos_error_m: get(body),
+            joint_pos_error_rad: get(joint),
+        });
+    }
+    Ok(report)
+}
+
+/// Draws `training.csv` as `training.png` and, with the `view` feature, `training.rrd`.
+pub fn write_training_figures(run_dir: &Path) -> Result<(), Failure> {
+    let curve = read_training(run_dir, 0)?.curve;
+    let bug = |e: understudy_report::FigureError| Failure::new(e.to_string(), "this is a bug in understudy's figures");
+    let png = understudy_report::png(&understudy_report::training_panels(&curve).map_err(bug)?).map_err(bug)?;
+    understudy_formats::atomic::write_atomically(&run_dir.join(CURVES_FIGURE), |w| std::io::Write::write_all(w, &png))?;
+    #[cfg(feature = "view")]
+    {
+        let mut recording = understudy_view::Recording::create(&run_dir.join(CURVES_RECORDING), "understudy train")?;
+        for series in &understudy_report::TRAINING_SERIES {
+            let points = curve.iter().filter_map(|p| Some((p.iteration as i64, (series.value)(p)?)));
+            recording.curve(series.name, "iteration", points)?;
+        }
+        recording.finish()?;
+    }
+    Ok(())
 }
 
 /// A TOML config file parsed by `parse`, or `T`'s default when no file is given.

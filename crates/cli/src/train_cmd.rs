@@ -16,7 +16,7 @@ use crate::failure::{Failure, Outcome};
 use crate::policy_run::{
     CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, TrackingTask, checkpoint_dir, checkpoints, control_fps,
     env_config_file, latest_checkpoint, load_motion, new_trainer, ppo_config_file, sha256_file, tracking_env,
-    write_text,
+    write_text, write_training_figures,
 };
 
 /// Checkpoints kept besides the newest.
@@ -267,6 +267,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         write_curves(&curves_path, &rows)?;
         if stop || stats.iteration.is_multiple_of(args.checkpoint_every) {
             save(&trainer, &env, &run.dir, stats.iteration)?;
+            write_training_figures(&run.dir)?;
             last_saved = stats.iteration;
         }
         if stop {

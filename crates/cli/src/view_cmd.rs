@@ -70,9 +70,17 @@ fn record(args: &ViewArgs<'_>, output: &Path) -> Result<PathBuf, Failure> {
 }
 
 #[cfg(not(feature = "view"))]
-fn record(_args: &ViewArgs<'_>, _output: &Path) -> Result<PathBuf, Failure> {
+fn record(_args: &ViewArgs<'_>, output: &Path) -> Result<PathBuf, Failure> {
+    require_feature(output).map(|()| output.to_owned())
+}
+
+/// Fails, before any work, where `output` is a recording this build cannot write.
+pub fn require_feature(output: &Path) -> Outcome {
+    if cfg!(feature = "view") {
+        return Ok(());
+    }
     Err(Failure::new(
-        "this understudy was built without rerun recordings",
+        format!("cannot write {}: this understudy was built without rerun recordings", output.display()),
         "build it with them: `cargo install --path crates/cli --features view` (or `cargo run --release -p understudy-cli --features view -- view …`)",
     ))
 }

@@ -135,6 +135,12 @@ fn a_run_keeps_the_plausible_clips_and_says_why_it_dropped_the_other() {
         "wave/eval.json",
         "wave/rollout.npz",
         "wave/clips/wave_a.npz",
+        "wave/training.png",
+        "wave/figures/joints_upper.png",
+        "wave/figures/joints_lower.png",
+        "wave/figures/hands_feet_height.png",
+        "wave/figures/torques.png",
+        "wave/figures/errors.png",
         "squat/policy.onnx",
     ] {
         assert!(run.join("tasks").join(file).is_file(), "{file} missing:\n{stdout}");
@@ -162,6 +168,11 @@ fn a_run_keeps_the_plausible_clips_and_says_why_it_dropped_the_other() {
     assert_eq!(report["tasks"][1]["sequence"]["seams"].as_array().unwrap().len(), 0);
     assert_eq!(report["tasks"][0]["training"]["iterations"], 4);
     assert_eq!(report["tasks"][0]["evaluation"]["episodes"], 2);
+    // The error bar of the per-task figure: the spread of two episodes' errors.
+    let spread = report["tasks"][0]["evaluation"]["body_pos_std_m"].as_f64().unwrap();
+    assert!((0.0..1.0).contains(&spread), "{spread}");
+    let html = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert!(html.contains("data-figure=\"policy-errors\"") && html.contains("tasks/wave/figures/torques.png"));
     let trace = &report["tasks"][0]["evaluation"]["trace"];
     assert!(!trace["policy_rad"].as_array().unwrap().is_empty(), "{trace}");
 }

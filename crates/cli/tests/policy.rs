@@ -23,6 +23,27 @@ fn curve_iterations(run: &Path) -> Vec<u64> {
     text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
 }
 
+/// Width and height from a PNG file's header (after its signature, the IHDR chunk).
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{} is not a PNG", path.display());
+    let word = |at: usize| u32::from_be_bytes(bytes[at..at + 4].try_into().unwrap());
+    (word(16), word(20))
+}
+
+/// Rows logged per entity, as `rerun rrd print -v` lists them.
+#[cfg(feature = "view")]
+fn recording_rows(path: &Path, entity: &str) -> usize {
+    let rerun = understudy_testdata::check_python().with_file_name("rerun");
+    let out = std::process::Command::new(&rerun).args(["rrd", "print", "-v"]).arg(path).output().unwrap();
+    assert!(out.status.success(), "rerun rrd print: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.contains(&format!(" - {entity} - data columns")))
+        .filter_map(|l| l.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
+        .sum()
+}
+
 #[test]
 fn train_resume_export_and_eval_a_tracking_policy() {
     let dir = tempfile::tempdir().unwrap();
@@ -50,6 +71,21 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let out = ok(&args);
     assert!(out.contains("resuming from iteration 2"), "{out}");
     assert_eq!(curve_iterations(&run), vec![1, 2, 3]);
+    // The curves drawn: four panels (reward, length, body and joint error) in two columns.
+    assert_eq!(png_size(&run.join("training.png")), (1520, 1056));
+    // The recording has one point per iteration that measured the curve (an iteration in which
+    // no episode ended has no episode length).
+    #[cfg(feature = "view")]
+    {
+        let csv = std::fs::read_to_string(run.join("training.csv")).unwrap();
+        let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        for curve in ["mean_step_reward", "episode_length", "body_pos_error_m", "joint_pos_error_rad"] {
+            let column = header.iter().position(|h| *h == curve).unwrap();
+            let measured = csv.lines().skip(1).filter(|l| !l.split(',').nth(column).unwrap().is_empty()).count();
+            assert_eq!(recording_rows(&run.join("training.rrd"), &format!("/curves/{curve}")), measured, "{curve}");
+        }
+        assert_eq!(recording_rows(&run.join("training.rrd"), "/curves/mean_step_reward"), 3);
+    }
     assert!(!run.join("checkpoints/iter_000001").exists() && run.join("checkpoints/iter_000003").is_dir());
 
     // Resuming continues the environments' episodes too: the same policy and curve, bit for bit,
@@ -148,6 +184,36 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     for key in ["body_pos_m", "upper_body_pos_m", "lower_body_pos_m", "joint_pos_rad", "end_effector_pos_m"] {
         let value = report["errors"][key].as_f64().unwrap();
         assert!(value.is_finite() && value > 0.0 && value < 2.0, "{key} = {value}");
+    }
+
+    // The seed's figures, and the torques against the same episode without the payload.
+    let plots = dir.path().join("plots");
+    let out = understudy(&["eval", s(&run), "--episodes", "2", "--payload-kg", "0.5", "--plots", s(&plots)]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let steps = report["per_episode"][0]["steps"].as_u64().unwrap();
+    assert!(steps > 1, "the first episode lasted {steps} steps");
+    // Six joints in three columns; four hands and feet in two; the error bars one chart.
+    assert_eq!(png_size(&plots.join("joints_upper.png")), (2240, 1056));
+    assert_eq!(png_size(&plots.join("joints_lower.png")), (2240, 1056));
+    assert_eq!(png_size(&plots.join("torques.png")), (2240, 1056));
+    assert_eq!(png_size(&plots.join("hands_feet_height.png")), (1520, 1056));
+    assert_eq!(png_size(&plots.join("errors.png")), (1440, 640));
+
+    let recording = dir.path().join("eval.rrd");
+    let out = understudy(&["eval", s(&run), "--episodes", "1", "--recording", s(&recording)]);
+    #[cfg(feature = "view")]
+    {
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let frames = reference.motion.frames();
+        assert_eq!(recording_rows(&recording, "/world/reference/pelvis"), frames);
+        let executed = recording_rows(&recording, "/world/policy/pelvis");
+        assert!(executed >= 1 && executed < frames, "{executed} executed steps of {frames}");
+    }
+    #[cfg(not(feature = "view"))]
+    {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains("--features view"), "{stderr}");
+        assert!(!recording.exists());
     }
 }
 

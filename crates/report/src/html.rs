@@ -96,6 +96,9 @@ fn batch(out: &mut String, report: &RunReport) -> Result<(), FigureError> {
     if let Some(svg) = figures::policy_success(&report.tasks)? {
         figure(out, "policy-success", &svg);
     }
+    if let Some(svg) = figures::policy_errors(&report.tasks)? {
+        figure(out, "policy-errors", &svg);
+    }
     Ok(())
 }
 
@@ -178,8 +181,8 @@ fn task_section(out: &mut String, task: &TaskReport) -> Result<(), FigureError> 
             "<h3>Training</h3><p>{} iterations, {} samples, {} environments</p>",
             training.iterations, training.samples, training.envs
         );
-        if let Some(svg) = figures::training_curves(task)? {
-            figure(out, "training", &svg);
+        if !training.curve.is_empty() {
+            figure(out, "training", &figures::training_panels(&training.curve)?);
         }
     }
     if let Some(e) = &task.evaluation {
@@ -238,11 +241,14 @@ mod tests {
                             mean_step_reward: i as f64,
                             episode_length: Some(10.0 * i as f64),
                             body_pos_error_m: None,
+                            joint_pos_error_rad: None,
                         })
                         .collect(),
                 }),
                 evaluation: Some(EvaluationReport {
                     episodes: 2,
+                    body_pos_m: 0.08,
+                    body_pos_std_m: 0.02,
                     trace: Some(JointTrace {
                         joint: "right_elbow_joint".into(),
                         dt_secs: 0.02,
@@ -260,7 +266,8 @@ mod tests {
     #[test]
     fn the_page_holds_every_figure_and_escapes_text() {
         let html = render_html(&sample()).unwrap();
-        for name in ["plausible-share", "policy-success", "retarget-errors", "training", "joint-trace"] {
+        for name in ["plausible-share", "policy-success", "policy-errors", "retarget-errors", "training", "joint-trace"]
+        {
             assert!(html.contains(&format!("data-figure=\"{name}\"><svg")), "{name} missing");
         }
         assert!(html.contains("understudy run &lt;demo&gt;"));

@@ -1,19 +1,24 @@
 //! The run report: what went in, which clips were kept and why the others were not, how well they
 //! retargeted, how training went and how well the policy tracks — one HTML page with its figures
-//! drawn as inline SVG, so it opens anywhere (a browser, a CI artefact viewer) with no other file.
+//! drawn as inline SVG, so it opens anywhere (a browser, a CI artefact viewer) with no other file;
+//! and the figures themselves, as SVG or PNG, for the commands that write them one by one.
 //!
-//! The crate knows only the plain data below; the pipeline fills it. It prints nothing and reads
-//! no file.
+//! The crate knows only the plain data below; the pipeline and the commands fill it. It prints
+//! nothing and reads no file but the system's fonts (to draw a PNG's text).
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
 mod figures;
 mod html;
+mod png;
 
 use serde::{Deserialize, Serialize};
 
-pub use figures::FigureError;
+pub use figures::{
+    CurveSeries, ErrorBarItem, FigureError, Line, Panel, TRAINING_SERIES, error_bars, small_multiples, training_panels,
+};
 pub use html::render_html;
+pub use png::{png, system_fonts_found};
 
 /// One pipeline run.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -114,6 +119,8 @@ pub struct CurvePoint {
     pub mean_step_reward: f64,
     pub episode_length: Option<f64>,
     pub body_pos_error_m: Option<f64>,
+    #[serde(default)]
+    pub joint_pos_error_rad: Option<f64>,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -121,6 +128,9 @@ pub struct EvaluationReport {
     pub episodes: usize,
     pub success_rate: f64,
     pub body_pos_m: f64,
+    /// Standard deviation of the per-episode body-position error.
+    #[serde(default)]
+    pub body_pos_std_m: f64,
     pub upper_body_pos_m: f64,
     pub lower_body_pos_m: f64,
     pub joint_pos_rad: f64,

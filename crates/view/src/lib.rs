@@ -71,12 +71,30 @@ impl Recording {
         Ok(Self { stream, partial, path: path.to_path_buf(), names: Vec::new(), finished: false })
     }
 
-    fn claim(&mut self, name: &str) -> Result<String, ViewError> {
-        if self.names.iter().any(|n| n == name) {
+    /// The entity path of a new motion (under `world/`) or curve (under `curves/`).
+    fn claim(&mut self, root: &str, name: &str) -> Result<String, ViewError> {
+        let entity = format!("{root}/{name}");
+        if self.names.contains(&entity) {
             return Err(ViewError::DuplicateName(name.to_owned()));
         }
-        self.names.push(name.to_owned());
-        Ok(format!("world/{name}"))
+        self.names.push(entity.clone());
+        Ok(entity)
+    }
+
+    /// Logs a curve, `(step, value)` points on the `timeline` sequence (e.g. training iterations),
+    /// as one plot line under `curves/NAME`. Non-finite values leave a gap.
+    pub fn curve(
+        &mut self,
+        name: &str,
+        timeline: &'static str,
+        points: impl IntoIterator<Item = (i64, f64)>,
+    ) -> Result<(), ViewError> {
+        let entity = self.claim("curves", name)?;
+        for (step, value) in points.into_iter().filter(|p| p.1.is_finite()) {
+            self.stream.set_time_sequence(timeline, step);
+            self.check(self.stream.log(entity.as_str(), &rerun::Scalars::single(value)))?;
+        }
+        Ok(())
     }
 
     fn check<T, E: std::fmt::Display>(&self, result: Result<T, E>) -> Result<T, ViewError> {
@@ -92,7 +110,7 @@ impl Recording {
         offset: Vec3,
         color: Rgba,
     ) -> Result<(), ViewError> {
-        let entity = self.claim(name)?;
+        let entity = self.claim("world", name)?;
         let meshes = robot_meshes(robot);
         for mesh in &meshes {
             let path = format!("{entity}/{}/mesh{}", robot.body_names()[mesh.body], mesh.geom);
@@ -131,7 +149,7 @@ impl Recording {
 
     /// Logs a human motion as joints and bones, `offset` metres from where the motion puts it.
     pub fn human(&mut self, name: &str, human: &HumanMotion, offset: Vec3, color: Rgba) -> Result<(), ViewError> {
-        let entity = self.claim(name)?;
+        let entity = self.claim("world", name)?;
         let skeleton = human.skeleton();
         let bones: Vec<(usize, usize)> =
             skeleton.joints().iter().enumerate().filter_map(|(j, joint)| joint.parent.map(|p| (p, j))).collect();

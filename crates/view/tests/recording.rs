@@ -124,3 +124,28 @@ fn a_recording_that_fails_leaves_nothing() {
     drop(recording);
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a dropped recording leaves no file");
 }
+
+#[test]
+fn curves_are_scalars_on_their_own_timeline_with_gaps_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("training.rrd");
+    let mut recording = Recording::create(&path, "understudy test").unwrap();
+    let reward = (1..=10).map(|i| (i, 0.1 * i as f64));
+    recording.curve("reward", "iteration", reward).unwrap();
+    recording.curve("episode_length", "iteration", [(1, 5.0), (2, f64::NAN), (3, 7.0)]).unwrap();
+    assert!(matches!(recording.curve("reward", "iteration", []), Err(ViewError::DuplicateName(_))));
+    recording.finish().unwrap();
+    let printed = print(&path);
+    let rows = |entity: &str| -> usize {
+        printed
+            .lines()
+            .filter(|l| l.contains(&format!("- {entity} - data columns: [{entity}@Scalars:scalars]")))
+            .filter_map(|l| l.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
+            .sum()
+    };
+    assert_eq!(rows("/curves/reward"), 10, "{printed}");
+    assert_eq!(rows("/curves/episode_length"), 2, "{printed}");
+    let out = Command::new(rerun_cli()).args(["rrd", "print", "-vvv"]).arg(&path).output().unwrap();
+    let detailed = String::from_utf8_lossy(&out.stdout);
+    assert!(detailed.contains("iteration"), "no iteration timeline in:\n{detailed}");
+}

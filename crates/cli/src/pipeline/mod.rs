@@ -587,10 +587,11 @@ fn task_stages(
         })
     })?;
     say(name, "train", &format!("iteration {}{}", t.iterations, cached(trained.cached)));
-    report.training = Some(outputs::training_report(&trained.dir, t.envs)?);
+    report.training = Some(crate::policy_run::read_training(&trained.dir, t.envs)?);
 
-    // The rollout file is part of the key: stores from before it was written redo the stage.
-    let eval_key = Store::key("eval", &(&train_key, t.eval_episodes, outputs::ROLLOUT_FILE));
+    // The rollout file and the figures are part of the key: stores from before they were written
+    // redo the stage.
+    let eval_key = Store::key("eval", &(&train_key, t.eval_episodes, outputs::ROLLOUT_FILE, outputs::FIGURES_DIR));
     let evaluated = store.run("eval", &eval_key, false, |dir| {
         let mut e = crate::eval_cmd::evaluate(&crate::eval_cmd::EvalArgs {
             run: &trained.dir,
@@ -602,7 +603,10 @@ fn task_stages(
             json: false,
             trace: true,
             rollout: Some(&dir.join(outputs::ROLLOUT_FILE)),
+            plots: None,
+            recording: None,
         })?;
+        crate::eval_figures::write(&dir.join(outputs::FIGURES_DIR), &e, None)?;
         e.motion = outputs::SEQUENCE_FILE.into();
         let text = serde_json::to_string_pretty(&e).map_err(|e| Failure::new(e.to_string(), ""))?;
         crate::policy_run::write_text(&dir.join(outputs::EVAL_FILE), &text)?;
@@ -610,6 +614,7 @@ fn task_stages(
             episodes: e.episodes,
             success_rate: e.success_rate,
             body_pos_m: e.errors.body_pos_m,
+            body_pos_std_m: e.mean_and_spread(|e| e.body_pos_m).1,
             upper_body_pos_m: e.errors.upper_body_pos_m,
             lower_body_pos_m: e.errors.lower_body_pos_m,
             joint_pos_rad: e.errors.joint_pos_rad,

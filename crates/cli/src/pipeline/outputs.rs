@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use understudy_formats::any::AnyMotion;
 use understudy_formats::atomic::write_atomically;
-use understudy_report::{CurvePoint, RunReport, SeamRow, SequenceReport, TrainingReport};
+use understudy_report::{RunReport, SeamRow, SequenceReport};
 
 use crate::failure::Failure;
 use crate::{OutputFormat, ReadArgs, convert, input};
@@ -17,6 +17,8 @@ pub const EVAL_FILE: &str = "eval.json";
 pub const POLICY_FILE: &str = "policy.onnx";
 /// The first evaluation episode as executed (mjlab npz at the control rate, 50 fps for the G1).
 pub const ROLLOUT_FILE: &str = "rollout.npz";
+/// The evaluation's figures (`understudy eval --plots`), a folder of PNG files.
+pub const FIGURES_DIR: &str = "figures";
 /// The task's rerun recording: kept human clips, the reference sequence and the rollout.
 #[cfg(feature = "view")]
 pub const RECORDING_FILE: &str = "recording.rrd";
@@ -122,38 +124,6 @@ pub fn write_clips<'a>(
     Ok(links)
 }
 
-/// The training curve from the run's `training.csv`.
-pub fn training_report(train_dir: &Path, envs: usize) -> Result<TrainingReport, Failure> {
-    let path = train_dir.join(crate::policy_run::CURVES_FILE);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| Failure::new(format!("cannot read {}: {e}", path.display()), "re-run the pipeline"))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let column = |name: &str| header.iter().position(|h| *h == name);
-    let (iteration, samples, reward, length, body) = (
-        column("iteration"),
-        column("samples"),
-        column("mean_step_reward"),
-        column("episode_length"),
-        column("body_pos_error_m"),
-    );
-    let mut report = TrainingReport { envs, ..TrainingReport::default() };
-    for line in lines {
-        let cells: Vec<&str> = line.split(',').collect();
-        let get = |c: Option<usize>| c.and_then(|c| cells.get(c)).and_then(|v| v.parse::<f64>().ok());
-        let Some(i) = get(iteration) else { continue };
-        report.iterations = i as u64;
-        report.samples = get(samples).unwrap_or(0.0) as u64;
-        report.curve.push(CurvePoint {
-            iteration: i as u64,
-            mean_step_reward: get(reward).unwrap_or(f64::NAN),
-            episode_length: get(length),
-            body_pos_error_m: get(body),
-        });
-    }
-    Ok(report)
-}
-
 /// Copies the task's results out of the store; returns (label, path relative to the run folder).
 pub fn publish_task(
     task_dir: &Path,
@@ -163,14 +133,24 @@ pub fn publish_task(
     export_dir: &Path,
     run_dir: &Path,
 ) -> Result<Vec<(String, String)>, Failure> {
-    let files = [
+    let curves = crate::policy_run::CURVES_FILE;
+    let curves_figure = crate::policy_run::CURVES_FIGURE;
+    let mut files: Vec<(String, PathBuf, String)> = [
         ("sequence (mjlab npz)", stitch_dir.join(SEQUENCE_FILE), SEQUENCE_FILE),
         ("segments", stitch_dir.join(SEGMENTS_FILE), SEGMENTS_FILE),
         ("policy (ONNX)", export_dir.join(POLICY_FILE), POLICY_FILE),
         ("evaluation", eval_dir.join(EVAL_FILE), EVAL_FILE),
         ("policy rollout (mjlab npz)", eval_dir.join(ROLLOUT_FILE), ROLLOUT_FILE),
-        ("training curve", train_dir.join(crate::policy_run::CURVES_FILE), crate::policy_run::CURVES_FILE),
-    ];
+        ("training curve", train_dir.join(curves), curves),
+        ("figure: training", train_dir.join(curves_figure), curves_figure),
+    ]
+    .into_iter()
+    .map(|(label, from, name)| (label.to_owned(), from, name.to_owned()))
+    .collect();
+    for name in crate::eval_figures::FILES {
+        let label = format!("figure: {}", name.trim_end_matches(".png").replace('_', " "));
+        files.push((label, eval_dir.join(FIGURES_DIR).join(name), format!("{FIGURES_DIR}/{name}")));
+    }
     let mut links = Vec::new();
     for (label, from, name) in files {
         if !from.is_file() {
@@ -178,7 +158,7 @@ pub fn publish_task(
         }
         let to = task_dir.join(name);
         copy(&from, &to)?;
-        links.push((label.to_owned(), relative(&to, run_dir)));
+        links.push((label, relative(&to, run_dir)));
     }
     links.push(("training run".into(), relative(train_dir, run_dir)));
     Ok(links)
