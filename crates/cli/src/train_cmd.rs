@@ -220,6 +220,8 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         println!("resuming from iteration {start_iteration} ({} samples)", trainer.state.samples);
     }
     if start_iteration >= target {
+        // Runs from before the figures were drawn get them now.
+        write_training_figures(&run.dir)?;
         println!("already at iteration {start_iteration}; raise --iterations to train further");
         return Ok(());
     }

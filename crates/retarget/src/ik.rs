@@ -5,8 +5,15 @@
 //! solves for the velocity-space step `Δv` (MuJoCo's `nv` layout)
 //!
 //! ```text
-//! min Σ_b w_p,b ‖J_p,b Δv − e_p,b‖² + w_r,b ‖J_r,b Δv − e_r,b‖² + λ ‖Δv‖²    s.t.  l ≤ Δv ≤ u
+//! min Σ_b w_p,b ‖J_p,b Δv − e_p,b‖² + w_r,b ‖J_r,b Δv − e_r,b‖² + λ ‖Δv‖²
+//!     + w_s Σ_j ((q_j + Δv_j − q̂_j) / Δt)²                                  s.t.  l ≤ Δv ≤ u
 //! ```
+//!
+//! The last term is the temporal smoothing ([`IkConfig::smoothing`]): `q̂ = q_{t−1} + ½ (q_{t−1} −
+//! q_{t−2})` continues the last two frames at half their velocity, so the term is mostly the change
+//! of each joint's velocity from one frame to the next — what a joint-speed spike and IK chatter
+//! are made of — with a little pull toward standing still. It sits inside the QP, so the position
+//! and velocity limits still hold exactly.
 //!
 //! as a box QP (`H = 2(Σ w JᵀJ + λI)`, `g = −2 Σ w Jᵀe`), then integrates `q ← q ⊕ Δv`. The bounds
 //! of joint `i` keep both its range and its speed (see the crate docs); the floating base is free.
@@ -29,6 +36,13 @@ const LINE_SEARCH_HALVINGS: usize = 6;
 /// assembly).
 const SEPARATION_GUARD_M: f64 = 0.005;
 
+/// How much of the last frame's velocity the smoothing's prediction carries on (1: constant
+/// velocity). Less than 1, so joints the targets leave free (a wrist's roll between two nearby
+/// keypoints) do not drift on at the speed noise gave them: with 1 such a pose wandered 0.36 rad
+/// from noisy targets, twice as far as without smoothing; with ½ it stays as close and the p99
+/// acceleration over the shared clips is lower too (349 against 389 rad/s²).
+const SMOOTHING_MOMENTUM: f64 = 0.5;
+
 /// IK settings, as data (`[ik]` in a retarget mapping file).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,6 +60,10 @@ pub struct IkConfig {
     /// Fraction of each motor's velocity limit the motion may use (1.0 = the full limit).
     #[serde(default = "IkConfig::default_velocity_limit_fraction")]
     pub velocity_limit_fraction: f64,
+    /// Weight `w_s` of the change of joint velocity between frames, per (rad/s)² (0: none). See
+    /// the module docs.
+    #[serde(default)]
+    pub smoothing: f64,
 }
 
 impl IkConfig {
@@ -70,6 +88,7 @@ impl Default for IkConfig {
             max_iterations: Self::default_max_iterations(),
             min_relative_improvement: Self::default_min_relative_improvement(),
             velocity_limit_fraction: Self::default_velocity_limit_fraction(),
+            smoothing: 0.0,
         }
     }
 }
@@ -130,6 +149,9 @@ pub struct IkSolver<'r> {
     candidate: Vec<f64>,
     separations: Vec<Separation>,
     nonzero: Vec<usize>,
+    /// The constant-velocity prediction `q̂` (MuJoCo layout) and the frame time, while smoothing.
+    prediction: Vec<f64>,
+    prediction_dt: Option<f64>,
 }
 
 impl<'r> IkSolver<'r> {
@@ -151,7 +173,32 @@ impl<'r> IkSolver<'r> {
             candidate: vec![0.0; robot.nq()],
             separations: Vec::new(),
             nonzero: Vec::with_capacity(nv),
+            prediction: vec![0.0; robot.nq()],
+            prediction_dt: None,
         }
+    }
+
+    /// Smooths the following solves toward the continuation of the last two frames (`before` at t−2, `last` at t−1, `dt_secs` apart); `None` stops smoothing (a clip's
+    /// first two frames). Has no effect while [`IkConfig::smoothing`] is 0.
+    pub fn set_history(&mut self, history: Option<(&[f64], &[f64], f64)>) {
+        self.prediction_dt = None;
+        let Some((before, last, dt)) = history else { return };
+        if self.config.smoothing <= 0.0 || dt <= 0.0 {
+            return;
+        }
+        for joint in self.robot.joints() {
+            let i = joint.qpos_index;
+            self.prediction[i] = last[i] + SMOOTHING_MOMENTUM * (last[i] - before[i]);
+        }
+        self.prediction_dt = Some(dt);
+    }
+
+    /// The smoothing term at `qpos`.
+    fn smoothing_cost(&self, qpos: &[f64]) -> f64 {
+        let Some(dt) = self.prediction_dt else { return 0.0 };
+        let sum: f64 =
+            self.robot.joints().iter().map(|j| (qpos[j.qpos_index] - self.prediction[j.qpos_index]).powi(2)).sum();
+        self.config.smoothing * sum / (dt * dt)
     }
 
     /// Separations every following solve also pursues (empty: none).
@@ -250,6 +297,7 @@ impl<'r> IkSolver<'r> {
     fn cost(&self, targets: &[BodyTarget]) -> f64 {
         let separations: f64 = self.separations.iter().map(|s| s.weight * self.separation_shortfall(s).powi(2)).sum();
         separations
+            + self.smoothing_cost(self.kinematics.qpos())
             + targets
                 .iter()
                 .map(|t| {
@@ -328,6 +376,16 @@ impl<'r> IkSolver<'r> {
         }
         for i in 0..nv {
             self.h[(i, i)] += 2.0 * self.config.damping;
+        }
+        if let Some(dt) = self.prediction_dt {
+            // w_s ((q + Δv − q̂)/Δt)² per joint: H += 2 w_s/Δt², g += 2 w_s (q − q̂)/Δt².
+            let w = 2.0 * self.config.smoothing / (dt * dt);
+            let qpos = self.kinematics.qpos();
+            for joint in self.robot.joints() {
+                let (i, k) = (joint.dof_index, joint.qpos_index);
+                self.h[(i, i)] += w;
+                self.g[i] += w * (qpos[k] - self.prediction[k]);
+            }
         }
     }
 

@@ -226,7 +226,7 @@ pub fn retarget(
     kin.set_configuration(&targets[0], &initial_quat, &robot.default_joint_pos());
     let mut qpos = kin.qpos().to_vec();
     let mut previous = qpos.clone();
-    let mut all_qpos = Vec::with_capacity(frames);
+    let mut all_qpos: Vec<Vec<f64>> = Vec::with_capacity(frames);
     let mut iterations = 0usize;
     let mut stage_targets: Vec<BodyTarget> = Vec::with_capacity(k + map.frames.len());
     let mut soft_targets: Vec<BodyTarget> = Vec::with_capacity(k + map.frames.len());
@@ -235,6 +235,7 @@ pub fn retarget(
     let mut touching: Vec<Vec<(usize, usize, f64)>> = Vec::with_capacity(frames);
     let mut held = 0usize;
     for t in 0..frames {
+        solver.set_history((t >= 2).then(|| (&all_qpos[t - 2][..], &all_qpos[t - 1][..], dt)));
         for stage in 0..STAGES {
             stage_targets.clear();
             for (i, (body, point, weights)) in map.keypoints.iter().enumerate() {

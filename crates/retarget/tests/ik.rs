@@ -100,15 +100,18 @@ fn warm_started_tracking_of_a_smooth_trajectory_is_exact() {
     assert!(worst < 1e-3, "tracking error {worst} rad");
 }
 
-#[test]
-fn limits_hold_for_unreachable_and_jumping_targets() {
-    let robot = g1();
+/// Tracks targets far beyond reach that jump every frame, checking every frame's joints against
+/// their position and velocity limits.
+fn track_jumping_targets(robot: &Robot, smoothing: f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut solver = IkSolver::new(&robot, IkConfig::default());
+    let mut solver = IkSolver::new(robot, IkConfig { smoothing, ..IkConfig::default() });
     let dt = 1.0 / 30.0;
-    let mut qpos = qpos_of(&robot, robot.default_root_pos(), robot.default_root_quat(), &robot.default_joint_pos());
+    let mut qpos = qpos_of(robot, robot.default_root_pos(), robot.default_root_quat(), &robot.default_joint_pos());
+    let mut history: Vec<Vec<f64>> = vec![qpos.clone()];
     let mut previous = qpos.clone();
     for frame in 0..40 {
+        let n = history.len();
+        solver.set_history((n >= 2).then(|| (&history[n - 2][..], &history[n - 1][..], dt)));
         // Targets far beyond reach that jump every frame: the solver must saturate, not violate.
         let targets: Vec<BodyTarget> = (0..robot.body_names().len())
             .map(|b| BodyTarget {
@@ -142,5 +145,100 @@ fn limits_hold_for_unreachable_and_jumping_targets() {
             }
         }
         previous.copy_from_slice(&qpos);
+        history.push(qpos.clone());
     }
+}
+
+#[test]
+fn limits_hold_for_unreachable_and_jumping_targets() {
+    track_jumping_targets(&g1(), 0.0);
+    track_jumping_targets(&g1(), 1e-4);
+}
+
+/// Tracks a standing pose whose hand, foot and head targets jitter by up to 2 cm every frame (as
+/// noisy keypoints do); returns the joints' mean absolute acceleration (rad/s²) and mean distance
+/// to the pose (rad).
+fn track_jittering_pose(robot: &Robot, smoothing: f64) -> (f64, f64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut solver = IkSolver::new(robot, IkConfig { smoothing, ..IkConfig::default() });
+    let dt = 1.0 / 30.0;
+    let truth = random_joints(robot, &mut rng, 0.4);
+    let (root, quat) = (robot.default_root_pos(), robot.default_root_quat());
+    let clean = fk_targets(robot, root, quat, &truth);
+    let mut qpos = qpos_of(robot, root, quat, &truth);
+    let mut history: Vec<Vec<f64>> = vec![qpos.clone()];
+    let (mut off_pose, mut samples) = (0.0, 0);
+    for _ in 0..60 {
+        let targets: Vec<BodyTarget> = clean
+            .iter()
+            .map(|t| {
+                let jitter =
+                    Vec3::new(rng.gen_range(-0.02..0.02), rng.gen_range(-0.02..0.02), rng.gen_range(-0.02..0.02));
+                BodyTarget { position: t.position.map(|(p, w)| (p + jitter, w)), orientation: None, ..*t }
+            })
+            .collect();
+        let n = history.len();
+        solver.set_history((n >= 2).then(|| (&history[n - 2][..], &history[n - 1][..], dt)));
+        solver.solve(&mut qpos, Some((&history[n - 1][..], dt)), &targets);
+        for (j, truth) in robot.joints().iter().zip(&truth) {
+            off_pose += (qpos[j.qpos_index] - truth).abs();
+            samples += 1;
+        }
+        history.push(qpos.clone());
+    }
+    let mut acceleration = 0.0;
+    let mut count = 0;
+    for w in history.windows(3) {
+        for j in robot.joints() {
+            let i = j.qpos_index;
+            acceleration += (w[2][i] - 2.0 * w[1][i] + w[0][i]).abs() / (dt * dt);
+            count += 1;
+        }
+    }
+    (acceleration / count as f64, off_pose / samples as f64)
+}
+
+#[test]
+fn smoothing_calms_the_chatter_of_noisy_targets() {
+    let robot = g1();
+    let (chatter, error) = track_jittering_pose(&robot, 0.0);
+    let (calm, smoothed_error) = track_jittering_pose(&robot, 1e-4);
+    assert!(calm * 3.0 < chatter, "mean |acceleration| {calm:.1} rad/s² smoothed against {chatter:.1} without");
+    // And it stays on the pose: the smoothed motion is no farther from it than the jittering one.
+    assert!(smoothed_error <= error * 1.1, "{smoothed_error:.4} rad off the pose against {error:.4} without");
+}
+
+#[test]
+fn smoothing_follows_a_smooth_trajectory_closely() {
+    let robot = g1();
+    let config = IkConfig { smoothing: 1e-4, ..IkConfig::default() };
+    let mut solver = IkSolver::new(&robot, config);
+    let dt = 1.0 / 30.0;
+    let default = robot.default_joint_pos();
+    let mut qpos = qpos_of(&robot, robot.default_root_pos(), robot.default_root_quat(), &default);
+    let mut history: Vec<Vec<f64>> = vec![qpos.clone()];
+    let mut worst = 0.0_f64;
+    for frame in 0..90 {
+        let t = frame as f64 * dt;
+        // Every joint swings at 1.5 rad/s peak speed, ramping in over the first two seconds.
+        let truth: Vec<f64> = default
+            .iter()
+            .enumerate()
+            .map(|(j, d)| {
+                let [lo, hi] = robot.joints()[j].range_rad;
+                (d + 0.3 * (1.5 * t + j as f64).sin() * (t / 2.0).min(1.0)).clamp(lo + 0.01, hi - 0.01)
+            })
+            .collect();
+        let targets =
+            fk_targets(&robot, Vec3::new(0.3 * t, 0.0, 0.75), Quat::from_euler_angles(0.0, 0.0, 0.2 * t), &truth);
+        let n = history.len();
+        solver.set_history((n >= 2).then(|| (&history[n - 2][..], &history[n - 1][..], dt)));
+        solver.solve(&mut qpos, (frame > 0).then_some((&history[n - 1][..], dt)), &targets);
+        for (j, truth) in robot.joints().iter().zip(&truth) {
+            worst = worst.max((qpos[j.qpos_index] - truth).abs());
+        }
+        history.push(qpos.clone());
+    }
+    // The smoothing lags where the velocity changes, by a little.
+    assert!(worst < 0.02, "tracking error {worst} rad");
 }

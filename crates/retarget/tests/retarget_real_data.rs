@@ -52,6 +52,14 @@ fn every_shared_clip_retargets_within_limits() {
             assert!(r.self_collisions.is_empty(), "{name}: self-collisions {:?}", r.self_collisions);
             // A frame whose contact could not be separated holds the last pose; that stays rare.
             assert!(r.collision_held_frames * 100 <= r.frames, "{name}: {} frames held", r.collision_held_frames);
+            // No joint-speed spikes: without the IK's smoothing the p99 joint acceleration on these
+            // clips reached 770–8,880 rad/s² (chatter between the velocity limits); with it,
+            // 170–670.
+            assert!(
+                r.p99_joint_acc_rad_per_sec2 <= 800.0,
+                "{name}: p99 joint acceleration {} rad/s²",
+                r.p99_joint_acc_rad_per_sec2
+            );
         }
     }
 }

@@ -35,6 +35,10 @@ proptest! {
         map.ik.min_relative_improvement = 1e-12;
         // Foot locking moves targets on purpose (it is tested on its own); here it is off.
         map.contact.height_m = -1.0;
+        // So is the temporal smoothing, which trades a small lag for calm (tested below, and in
+        // tests/ik.rs).
+        let smoothing = map.ik.smoothing;
+        map.ik.smoothing = 0.0;
         let fps = 30.0;
         let frames = 45;
         let default = robot.default_joint_pos();
@@ -93,5 +97,16 @@ proptest! {
             }
         }
         prop_assert!(worst.0 < 1e-3, "joint error {} rad at {} frame {}", worst.0, worst.1, worst.2);
+        // Smoothed, the keypoints stay near their targets (within 1.5 cm on average, 3 cm at
+        // most): the lag shows mostly in the joints the keypoints barely see (a shoulder's yaw,
+        // 0.033 rad at worst), less in where the body goes.
+        map.ik.smoothing = smoothing;
+        let smoothed = retarget(&robot, &map, &preset, &human).unwrap().report;
+        prop_assert!(
+            smoothed.keypoint_error_mean_m < 0.015 && smoothed.keypoint_error_max_m < 0.03,
+            "smoothed: keypoint error {} m mean, {} m max",
+            smoothed.keypoint_error_mean_m,
+            smoothed.keypoint_error_max_m
+        );
     }
 }
