@@ -171,7 +171,12 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         joint_names: robot.joint_names().to_vec(),
         upper_joints: robot.joint_group("upper_body").unwrap_or_default(),
         lower_joints: robot.joint_group("lower_body").unwrap_or_default(),
-        end_effector_names: spec.end_effectors.iter().map(|&b| robot.body_names()[b].clone()).collect(),
+        // The task's end effectors, in its order: hands, then feet.
+        end_effector_names: ["left hand", "right hand", "left foot", "right foot"]
+            .iter()
+            .zip(&spec.end_effectors)
+            .map(|(role, &b)| format!("{role} ({})", robot.body_names()[b]))
+            .collect(),
         ..FirstEpisode::default()
     };
     let n = args.episodes;

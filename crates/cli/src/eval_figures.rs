@@ -87,7 +87,7 @@ fn heights(first: &FirstEpisode) -> Result<String, understudy_report::FigureErro
         .iter()
         .enumerate()
         .map(|(k, name)| Panel {
-            title: name.trim_end_matches("_link").replace('_', " "),
+            title: name.clone(),
             lines: vec![
                 Line::sampled("reference", first.dt, FirstEpisode::column(&first.reference_end_effector_z, width, k)),
                 Line::sampled("executed", first.dt, FirstEpisode::column(&first.end_effector_z, width, k)),

@@ -114,7 +114,7 @@ impl Line {
 }
 
 /// One chart of a small-multiples figure: its title and lines (line k of every panel has the
-/// same colour and meaning, named in the first panel's legend).
+/// same colour and meaning, named in the first panel's legend when there are several).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Panel {
     pub title: String,
@@ -174,13 +174,14 @@ pub fn small_multiples(
                 let series = chart
                     .draw_series(LineSeries::new(line.points.iter().copied(), colour.stroke_width(2)))
                     .map_err(failed(figure))?;
-                if k == 0 {
+                if k == 0 && panel.lines.len() > 1 {
                     series
                         .label(line.name.clone())
                         .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2)));
                 }
             }
-            if k == 0 && !panel.lines.is_empty() {
+            // A legend only where there is something to tell apart.
+            if k == 0 && panel.lines.len() > 1 {
                 chart
                     .configure_series_labels()
                     .label_font((FONT, 11))
