@@ -71,11 +71,15 @@ pub struct EvalReport {
 impl EvalReport {
     /// Mean and standard deviation over the episodes of one of their errors.
     pub fn mean_and_spread(&self, error: fn(&Errors) -> f64) -> (f64, f64) {
-        let n = self.per_episode.len().max(1) as f64;
-        let mean = self.per_episode.iter().map(|e| error(&e.errors)).sum::<f64>() / n;
-        let var = self.per_episode.iter().map(|e| (error(&e.errors) - mean).powi(2)).sum::<f64>() / n;
-        (mean, var.sqrt())
+        mean_and_spread(&self.per_episode, error)
     }
+}
+
+fn mean_and_spread(episodes: &[EpisodeResult], error: fn(&Errors) -> f64) -> (f64, f64) {
+    let n = episodes.len().max(1) as f64;
+    let mean = episodes.iter().map(|e| error(&e.errors)).sum::<f64>() / n;
+    let var = episodes.iter().map(|e| (error(&e.errors) - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
 }
 
 /// The first episode as executed, step by step, beside the reference at the same steps.
@@ -246,26 +250,33 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             break;
         }
     }
-    let rollout = || {
-        RobotMotion::new(
+    // The first episode as a motion, once, where a file wants it.
+    let rollout = if (args.rollout.is_some() || args.recording.is_some()) && first.steps() > 0 {
+        let motion = RobotMotion::new(
             reference.fps(),
             robot.joint_names().clone(),
             first.root_pos.clone(),
             first.root_quat.clone(),
             first.joint_pos.clone(),
         )
-        .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))
+        .map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's evaluation"))?;
+        Some(motion)
+    } else {
+        None
     };
-    if let Some(path) = args.rollout.filter(|_| first.steps() > 0) {
+    if let (Some(path), Some(rollout)) = (args.rollout, &rollout) {
         let format = crate::convert::format_from_extension(path).ok_or_else(|| {
             Failure::new(format!("{}: unknown motion format", path.display()), "use .npz, .csv, .pkl or .umotion")
         })?;
-        crate::convert::write_robot(path, format, &rollout()?, &robot)?;
+        crate::convert::write_robot(path, format, rollout, &robot)?;
         eprintln!("wrote {} ({} steps of the first episode)", path.display(), first.steps());
     }
-    if let Some(path) = args.recording.filter(|_| first.steps() > 0) {
+    if let (Some(path), Some(rollout)) = (args.recording, &rollout) {
         #[cfg(feature = "view")]
-        record(path, &robot, &motion, &rollout()?)?;
+        crate::view_cmd::record_reference_and_policy(path, "understudy eval", &robot, &motion, Some(rollout))?
+            .finish()?;
+        #[cfg(not(feature = "view"))]
+        let _ = rollout;
         eprintln!("wrote {} (the reference in grey, the first episode in orange)", path.display());
     }
     let trace = args.trace.then(|| most_moving_joint(&reference)).flatten().map(|j| {
@@ -279,7 +290,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     });
     let per_episode: Vec<EpisodeResult> = results.into_iter().flatten().collect();
     let count = per_episode.len().max(1) as f64;
-    let mean = |f: &dyn Fn(&Errors) -> f64| per_episode.iter().map(|e| f(&e.errors)).sum::<f64>() / count;
+    let mean = |error: fn(&Errors) -> f64| mean_and_spread(&per_episode, error).0;
     let report = EvalReport {
         motion: motion_path.display().to_string(),
         iteration,
@@ -288,11 +299,11 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         payload_kg,
         success_rate: per_episode.iter().filter(|e| e.success).count() as f64 / count,
         errors: Errors {
-            body_pos_m: mean(&|e| e.body_pos_m),
-            upper_body_pos_m: mean(&|e| e.upper_body_pos_m),
-            lower_body_pos_m: mean(&|e| e.lower_body_pos_m),
-            joint_pos_rad: mean(&|e| e.joint_pos_rad),
-            end_effector_pos_m: mean(&|e| e.end_effector_pos_m),
+            body_pos_m: mean(|e| e.body_pos_m),
+            upper_body_pos_m: mean(|e| e.upper_body_pos_m),
+            lower_body_pos_m: mean(|e| e.lower_body_pos_m),
+            joint_pos_rad: mean(|e| e.joint_pos_rad),
+            end_effector_pos_m: mean(|e| e.end_effector_pos_m),
         },
         per_episode,
         trace,
@@ -301,27 +312,11 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     Ok(report)
 }
 
-/// The reference and the executed episode overlapped in one rerun recording.
-#[cfg(feature = "view")]
-fn record(path: &Path, robot: &understudy_robot::Robot, reference: &RobotMotion, rollout: &RobotMotion) -> Outcome {
-    use understudy_view::{Recording, palette};
-    let mut recording = Recording::create(path, "understudy eval")?;
-    recording.robot("reference", robot, reference, Vec3::zeros(), palette::REFERENCE)?;
-    recording.robot("policy", robot, rollout, Vec3::zeros(), palette::POLICY)?;
-    recording.finish()?;
-    Ok(())
-}
-
 /// The joint whose reference position spans the widest range.
 fn most_moving_joint(reference: &TrackingReference) -> Option<usize> {
     let joints = reference.joint_pos(0).len();
     (0..joints)
-        .map(|j| {
-            let (lo, hi) = (0..reference.frames())
-                .map(|t| reference.joint_pos(t)[j])
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| (lo.min(q), hi.max(q)));
-            (j, hi - lo)
-        })
+        .map(|j| (j, crate::eval_figures::span((0..reference.frames()).map(|t| reference.joint_pos(t)[j]))))
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(j, _)| j)
 }

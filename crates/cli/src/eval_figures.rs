@@ -5,10 +5,10 @@
 use std::path::{Path, PathBuf};
 
 use understudy_formats::atomic::write_atomically;
-use understudy_report::{ErrorBarItem, Line, Panel, error_bars, png, small_multiples};
+use understudy_report::{ErrorBarItem, FigureError, Line, Panel, error_bars, png, small_multiples};
 
 use crate::eval_cmd::{Errors, EvalReport, FirstEpisode};
-use crate::failure::Failure;
+use crate::failure::{Failure, Outcome};
 
 /// Joints drawn per joint figure.
 const JOINTS_PER_FIGURE: usize = 6;
@@ -39,13 +39,20 @@ pub fn write(dir: &Path, report: &EvalReport, unloaded: Option<&FirstEpisode>) -
     ];
     let mut written = Vec::new();
     for (name, svg) in figures {
-        let svg = svg.map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's figures"))?;
-        let bytes = png(&svg).map_err(|e| Failure::new(e.to_string(), "this is a bug in understudy's figures"))?;
         let path = dir.join(name);
-        write_atomically(&path, |w| std::io::Write::write_all(w, &bytes))?;
+        write_png(&path, svg)?;
         written.push(path);
     }
     Ok(written)
+}
+
+/// A figure rasterized to `path` (through a temporary file and a rename); also the training
+/// curves' `training.png`.
+pub fn write_png(path: &Path, svg: Result<String, FigureError>) -> Outcome {
+    let bug = |e: FigureError| Failure::new(e.to_string(), "this is a bug in understudy's figures");
+    let bytes = png(&svg.map_err(bug)?).map_err(bug)?;
+    write_atomically(path, |w| std::io::Write::write_all(w, &bytes))?;
+    Ok(())
 }
 
 /// The `count` entries of `candidates` with the largest `score`, in their original order.
@@ -57,13 +64,14 @@ fn top(candidates: &[usize], count: usize, score: impl Fn(usize) -> f64) -> Vec<
     chosen
 }
 
-fn span(values: impl Iterator<Item = f64>) -> f64 {
+/// The range a series covers (0 for none).
+pub fn span(values: impl Iterator<Item = f64>) -> f64 {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if hi >= lo { hi - lo } else { 0.0 }
 }
 
 /// Reference against executed for the group's joints the reference moves most.
-fn joints(first: &FirstEpisode, group: &[usize], caption: &str) -> Result<String, understudy_report::FigureError> {
+fn joints(first: &FirstEpisode, group: &[usize], caption: &str) -> Result<String, FigureError> {
     let width = first.joint_names.len();
     let chosen = top(group, JOINTS_PER_FIGURE, |j| span(FirstEpisode::column(&first.reference_joint_pos, width, j)));
     let panels: Vec<Panel> = chosen
@@ -80,7 +88,7 @@ fn joints(first: &FirstEpisode, group: &[usize], caption: &str) -> Result<String
 }
 
 /// Height of each hand and foot, reference against executed.
-fn heights(first: &FirstEpisode) -> Result<String, understudy_report::FigureError> {
+fn heights(first: &FirstEpisode) -> Result<String, FigureError> {
     let width = first.end_effector_names.len();
     let panels: Vec<Panel> = first
         .end_effector_names
@@ -98,11 +106,7 @@ fn heights(first: &FirstEpisode) -> Result<String, understudy_report::FigureErro
 }
 
 /// Applied torques of the joints the payload changes most (or, without one, the most loaded).
-fn torques(
-    first: &FirstEpisode,
-    payload_kg: f64,
-    unloaded: Option<&FirstEpisode>,
-) -> Result<String, understudy_report::FigureError> {
+fn torques(first: &FirstEpisode, payload_kg: f64, unloaded: Option<&FirstEpisode>) -> Result<String, FigureError> {
     let width = first.joint_names.len();
     let all: Vec<usize> = (0..width).collect();
     let column = |e: &FirstEpisode, j| FirstEpisode::column(&e.torques, width, j).collect::<Vec<f64>>();
@@ -131,7 +135,7 @@ fn torques(
 }
 
 /// Mean tracking errors over the episodes, ± one standard deviation.
-fn errors(report: &EvalReport) -> Result<String, understudy_report::FigureError> {
+fn errors(report: &EvalReport) -> Result<String, FigureError> {
     let stat = |label: &str, f: fn(&Errors) -> f64| {
         let (mean, spread) = report.mean_and_spread(f);
         ErrorBarItem { label: label.to_owned(), mean, spread }

@@ -154,9 +154,7 @@ pub fn read_training(run_dir: &Path, envs: usize) -> Result<TrainingReport, Fail
 /// Draws `training.csv` as `training.png` and, with the `view` feature, `training.rrd`.
 pub fn write_training_figures(run_dir: &Path) -> Result<(), Failure> {
     let curve = read_training(run_dir, 0)?.curve;
-    let bug = |e: understudy_report::FigureError| Failure::new(e.to_string(), "this is a bug in understudy's figures");
-    let png = understudy_report::png(&understudy_report::training_panels(&curve).map_err(bug)?).map_err(bug)?;
-    understudy_formats::atomic::write_atomically(&run_dir.join(CURVES_FIGURE), |w| std::io::Write::write_all(w, &png))?;
+    crate::eval_figures::write_png(&run_dir.join(CURVES_FIGURE), understudy_report::training_panels(&curve))?;
     #[cfg(feature = "view")]
     {
         let mut recording = understudy_view::Recording::create(&run_dir.join(CURVES_RECORDING), "understudy train")?;

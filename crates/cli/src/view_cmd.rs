@@ -74,6 +74,26 @@ fn record(_args: &ViewArgs<'_>, output: &Path) -> Result<PathBuf, Failure> {
     require_feature(output).map(|()| output.to_owned())
 }
 
+/// Starts a recording with `reference` (grey) and, when there is one, the `policy` executing it
+/// (orange) in the same place; add to it, then finish it.
+#[cfg(feature = "view")]
+pub fn record_reference_and_policy(
+    output: &Path,
+    application: &'static str,
+    robot: &understudy_robot::Robot,
+    reference: &understudy_motion::RobotMotion,
+    policy: Option<&understudy_motion::RobotMotion>,
+) -> Result<understudy_view::Recording, Failure> {
+    use understudy_motion::Vec3;
+    use understudy_view::{Recording, palette};
+    let mut recording = Recording::create(output, application)?;
+    recording.robot("reference", robot, reference, Vec3::zeros(), palette::REFERENCE)?;
+    if let Some(policy) = policy {
+        recording.robot("policy", robot, policy, Vec3::zeros(), palette::POLICY)?;
+    }
+    Ok(recording)
+}
+
 /// Fails, before any work, where `output` is a recording this build cannot write.
 pub fn require_feature(output: &Path) -> Outcome {
     if cfg!(feature = "view") {

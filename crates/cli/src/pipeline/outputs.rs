@@ -203,15 +203,17 @@ pub fn record_task(
     read: &ReadArgs,
 ) -> Result<(), Failure> {
     use understudy_motion::Vec3;
-    use understudy_view::{Recording, palette};
+    use understudy_view::palette;
 
-    let mut recording = Recording::create(output, "understudy pipeline")?;
     let (reference, robot) = read_robot(sequence, read)?;
-    recording.robot("reference", &robot, &reference, Vec3::zeros(), palette::REFERENCE)?;
-    if rollout.is_file() {
-        let (policy, _) = read_robot(rollout, read)?;
-        recording.robot("policy", &robot, &policy, Vec3::zeros(), palette::POLICY)?;
-    }
+    let policy = if rollout.is_file() { Some(read_robot(rollout, read)?.0) } else { None };
+    let mut recording = crate::view_cmd::record_reference_and_policy(
+        output,
+        "understudy pipeline",
+        &robot,
+        &reference,
+        policy.as_ref(),
+    )?;
     for (k, path) in humans.iter().enumerate() {
         let AnyMotion::Human(human) = input::read(path, read)?.loaded.motion else { continue };
         let name = format!("human_{k}_{}", path.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default());
