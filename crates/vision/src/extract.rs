@@ -9,7 +9,7 @@ use understudy_motion::{Fps, HumanMotion};
 use crate::fit::{BoneSpread, FitOptions, Fitted, Observations, fit, percentile};
 use crate::model::PoseModel;
 use crate::tracker::{Detection, Tracker, TrackerOptions};
-use crate::video::{DecodePlan, FrameReader, PixelFormat, VideoInfo, probe};
+use crate::video::{DecodePlan, VideoInfo, open_planned};
 use crate::{Result, VisionError};
 
 #[derive(Debug, Clone, Copy)]
@@ -105,10 +105,8 @@ pub fn extract(
     progress: &mut dyn FnMut(usize, Option<usize>),
 ) -> Result<Extraction> {
     let start = Instant::now();
-    let info = probe(video)?;
-    let plan = DecodePlan::new(&info, options.fps, options.max_side);
+    let (info, plan, mut reader) = open_planned(video, options.fps, options.max_side, options.decode_threads)?;
     let expected = plan.expected_frames(&info);
-    let mut reader = FrameReader::open(video, &plan, PixelFormat::Yuv420p, options.decode_threads)?;
     let mut tracker = Tracker::new(model, options.tracker);
     let mut detections = Vec::new();
     let mut timings = Timings::default();

@@ -2,8 +2,14 @@
 //! frames at the chosen rate and working size on its stdout. A reader thread keeps a few frames
 //! ahead, so decoding overlaps inference; memory stays a few frames whatever the video's length.
 //! (A subprocess, not linked libav*: Debian's builds are GPL, and a crash stays in its process.)
+//!
+//! Each ffmpeg-library process takes about 0.1 s to start (Debian's ffmpeg loads some 200 shared
+//! libraries), so [`open_planned`] runs ffprobe and the decoder side by side: the decoder is
+//! started on the plan that holds for any video at least as fast as the asked rate, its YUV frames
+//! come in a YUV4MPEG2 stream whose header states their size and rate, and it is kept only if that
+//! header matches the plan made from the probe.
 
-use std::io::Read;
+use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, sync_channel};
@@ -158,12 +164,94 @@ impl DecodePlan {
     }
 }
 
+/// Probes `path` and starts decoding it at the same time (see the module's notes): the stream's
+/// facts, the plan for `fps` and `max_side`, and YUV frames on that plan from `threads` decoder
+/// threads. A video slower than `fps`, or one whose decoder disagrees with the probe, costs a second
+/// decoder start; none is ever read on a plan other than the returned one.
+pub fn open_planned(
+    path: &Path,
+    fps: f64,
+    max_side: u32,
+    threads: usize,
+) -> Result<(VideoInfo, DecodePlan, FrameReader)> {
+    if !path.is_file() {
+        return Err(VisionError::io(path, "no such file"));
+    }
+    // The plan of any video at least `fps` fast, as ffmpeg expressions of the input's size (the
+    // same rounding as `DecodePlan::new`).
+    let side = max_side.max(64);
+    let fitted = |dim: &str| {
+        format!("if(gt(max(iw\\,ih)\\,{side})\\,max(2\\,2*round({dim}*{side}/max(iw\\,ih)/2))\\,{dim})")
+    };
+    let filter = format!("fps={fps},scale=w={}:h={}:flags=area", fitted("iw"), fitted("ih"));
+    let speculative = FrameReader::spawn(path, &filter, Stream::Y4m, threads);
+    let info = probe(path)?;
+    let plan = DecodePlan::new(&info, fps, max_side);
+    if (plan.fps - fps).abs() <= 1e-9 * fps {
+        let mut reader = speculative?;
+        match reader.header() {
+            // No header: ffmpeg wrote no frame; the reader reports why on its first read.
+            None => return Ok((info, plan, reader)),
+            Some(header) if header.matches(&plan) => return Ok((info, plan, reader)),
+            Some(_) => {}
+        }
+    }
+    let reader = FrameReader::open(path, &plan, PixelFormat::Yuv420p, threads)?;
+    Ok((info, plan, reader))
+}
+
+/// What ffmpeg writes on its stdout: bare frames of a known size, or a YUV4MPEG2 stream (4:2:0 only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stream {
+    Raw { width: u32, height: u32, format: PixelFormat },
+    Y4m,
+}
+
+/// A YUV4MPEG2 stream header's frame size and rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Y4mHeader {
+    width: u32,
+    height: u32,
+    fps: f64,
+}
+
+impl Y4mHeader {
+    /// Parses `YUV4MPEG2 W… H… F…:… [tags]` (without the newline); only 4:2:0 chroma is accepted.
+    fn parse(line: &str) -> std::result::Result<Self, String> {
+        let mut tags = line.split_ascii_whitespace();
+        if tags.next() != Some("YUV4MPEG2") {
+            return Err(format!("not a YUV4MPEG2 stream: {line:?}"));
+        }
+        let (mut width, mut height, mut fps) = (None, None, None);
+        for tag in tags {
+            let (key, value) = tag.split_at(1);
+            match key {
+                "W" => width = value.parse::<u32>().ok(),
+                "H" => height = value.parse::<u32>().ok(),
+                "F" => fps = value.split_once(':').and_then(|(n, d)| parse_rate(&format!("{n}/{d}"))),
+                "C" if !value.starts_with("420") => return Err(format!("chroma {value}, expected 4:2:0")),
+                _ => {}
+            }
+        }
+        match (width, height, fps) {
+            (Some(width), Some(height), Some(fps)) if width > 0 && height > 0 => Ok(Self { width, height, fps }),
+            _ => Err(format!("a YUV4MPEG2 header without size or rate: {line:?}")),
+        }
+    }
+
+    fn matches(&self, plan: &DecodePlan) -> bool {
+        (self.width, self.height) == (plan.width, plan.height) && (self.fps - plan.fps).abs() <= 1e-6 * plan.fps
+    }
+}
+
 /// Frames of one video, decoded by ffmpeg in its own process, read ahead on a thread.
 pub struct FrameReader {
     path: PathBuf,
     child: Child,
     frames: Receiver<std::io::Result<Frame>>,
     recycle: std::sync::mpsc::Sender<Vec<u8>>,
+    /// A YUV4MPEG2 stream's header, once, from the reader thread (`None`: it ended first).
+    header: Option<Receiver<Y4mHeader>>,
     reader: Option<JoinHandle<()>>,
     stderr: Option<JoinHandle<String>>,
     delivered: usize,
@@ -171,36 +259,79 @@ pub struct FrameReader {
 }
 
 impl FrameReader {
-    /// Starts ffmpeg on `path`; `threads` decoder and filter threads (0: ffmpeg's choice).
+    /// Starts ffmpeg on `path` for `plan`; `threads` decoder and filter threads (0: ffmpeg's choice).
     pub fn open(path: &Path, plan: &DecodePlan, format: PixelFormat, threads: usize) -> Result<Self> {
         let filter = format!("fps={},scale={}:{}:flags=area", plan.fps, plan.width, plan.height);
+        Self::spawn(path, &filter, Stream::Raw { width: plan.width, height: plan.height, format }, threads)
+    }
+
+    fn spawn(path: &Path, filter: &str, stream: Stream, threads: usize) -> Result<Self> {
         let mut command = Command::new("ffmpeg");
         command.args(["-nostdin", "-v", "error"]);
         if threads > 0 {
             command.args(["-threads", &threads.to_string(), "-filter_threads", &threads.to_string()]);
         }
+        let (muxer, pixels) = match stream {
+            Stream::Raw { format, .. } => ("rawvideo", format.ffmpeg_name()),
+            Stream::Y4m => ("yuv4mpegpipe", PixelFormat::Yuv420p.ffmpeg_name()),
+        };
         let mut child = command
             .arg("-i")
             .arg(path)
-            .args(["-an", "-sn", "-vf", &filter, "-f", "rawvideo", "-pix_fmt", format.ffmpeg_name(), "-"])
+            .args(["-an", "-sn", "-vf", filter, "-f", muxer, "-pix_fmt", pixels, "-"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| VisionError::ToolMissing { tool: "ffmpeg", detail: e.to_string() })?;
-        let (Some(mut stdout), Some(mut stderr)) = (child.stdout.take(), child.stderr.take()) else {
+        let (Some(stdout), Some(mut stderr)) = (child.stdout.take(), child.stderr.take()) else {
             return Err(VisionError::ToolMissing { tool: "ffmpeg", detail: "no pipes".into() });
         };
-        let (width, height) = (plan.width, plan.height);
-        let frame_bytes = format.frame_bytes(width, height);
         let (sender, frames) = sync_channel(4);
         let (recycle, spare) = std::sync::mpsc::channel::<Vec<u8>>();
+        let (header_sender, header) = sync_channel(1);
         let reader = std::thread::spawn(move || {
+            let mut stdout = std::io::BufReader::new(stdout);
+            let (width, height, format) = match stream {
+                Stream::Raw { width, height, format } => (width, height, format),
+                Stream::Y4m => match read_line(&mut stdout).map(|line| line.map(|l| Y4mHeader::parse(&l))) {
+                    Ok(Some(Ok(header))) => {
+                        let _ = header_sender.send(header);
+                        (header.width, header.height, PixelFormat::Yuv420p)
+                    }
+                    Ok(None) => return,
+                    Ok(Some(Err(problem))) => {
+                        let _ = sender.send(Err(std::io::Error::new(std::io::ErrorKind::InvalidData, problem)));
+                        return;
+                    }
+                    Err(e) => {
+                        let _ = sender.send(Err(e));
+                        return;
+                    }
+                },
+            };
+            drop(header_sender);
+            let frame_bytes = format.frame_bytes(width, height);
             for index in 0.. {
+                if stream == Stream::Y4m {
+                    match read_line(&mut stdout) {
+                        Ok(None) => break,
+                        Ok(Some(line)) if line.starts_with("FRAME") => {}
+                        Ok(Some(line)) => {
+                            let problem = format!("expected a YUV4MPEG2 frame, got {line:?}");
+                            let _ = sender.send(Err(std::io::Error::new(std::io::ErrorKind::InvalidData, problem)));
+                            break;
+                        }
+                        Err(e) => {
+                            let _ = sender.send(Err(e));
+                            break;
+                        }
+                    }
+                }
                 // A buffer handed back by `recycle`, else a new one: no fresh pages per frame.
                 let mut data = spare.try_recv().unwrap_or_else(|_| vec![0u8; frame_bytes]);
                 match read_full(&mut stdout, &mut data) {
-                    Ok(0) => break,
+                    Ok(0) if stream != Stream::Y4m => break,
                     Ok(n) if n < frame_bytes => {
                         let cut = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "a cut frame");
                         let _ = sender.send(Err(cut));
@@ -228,6 +359,7 @@ impl FrameReader {
             child,
             frames,
             recycle,
+            header: (stream == Stream::Y4m).then_some(header),
             reader: Some(reader),
             stderr: Some(stderr),
             delivered: 0,
@@ -261,6 +393,12 @@ impl FrameReader {
         }
     }
 
+    /// A YUV4MPEG2 stream's header, waiting for it (ffmpeg writes it with its first frame);
+    /// `None` for bare frames, or when the stream ended or failed before one.
+    fn header(&mut self) -> Option<Y4mHeader> {
+        self.header.take()?.recv().ok()
+    }
+
     /// Hands a frame's buffer back for a later frame to be read into.
     pub fn recycle(&self, frame: Frame) {
         let _ = self.recycle.send(frame.data);
@@ -291,6 +429,20 @@ impl Drop for FrameReader {
     }
 }
 
+/// One `\\n`-ended line (without it); `None` at the end of the stream. Stream headers are short: a
+/// line over 4 KiB is an error.
+fn read_line(source: &mut impl BufRead) -> std::io::Result<Option<String>> {
+    let mut line = Vec::new();
+    source.by_ref().take(4096).read_until(b'\n', &mut line)?;
+    if line.is_empty() {
+        return Ok(None);
+    }
+    if line.pop() != Some(b'\n') {
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, "a stream header without its end"));
+    }
+    Ok(Some(String::from_utf8_lossy(&line).into_owned()))
+}
+
 fn read_full(source: &mut impl Read, buffer: &mut [u8]) -> std::io::Result<usize> {
     let mut filled = 0;
     while filled < buffer.len() {
@@ -313,6 +465,28 @@ mod tests {
         assert_eq!(parse_rate("30000/1001").map(|r| (r * 1000.0).round()), Some(29970.0));
         assert_eq!(parse_rate("25"), Some(25.0));
         assert_eq!(parse_rate("0/0"), None);
+    }
+
+    #[test]
+    fn y4m_headers_give_size_and_rate_and_refuse_other_chroma() {
+        let header = Y4mHeader::parse("YUV4MPEG2 W960 H540 F30000:1001 Ip A0:0 C420jpeg XYSCSS=420JPEG").unwrap();
+        assert_eq!((header.width, header.height), (960, 540));
+        assert!((header.fps - 29.97).abs() < 1e-3);
+        let plan = DecodePlan { fps: 30000.0 / 1001.0, width: 960, height: 540, scale: 1.0 };
+        assert!(header.matches(&plan));
+        assert!(!header.matches(&DecodePlan { width: 962, ..plan }));
+        assert!(!header.matches(&DecodePlan { fps: 30.0, ..plan }));
+        assert!(Y4mHeader::parse("YUV4MPEG2 W960 H540 F30:1 C444").unwrap_err().contains("4:2:0"));
+        assert!(Y4mHeader::parse("YUV4MPEG2 W960 F30:1").is_err());
+        assert!(Y4mHeader::parse("RIFF W960 H540 F30:1").is_err());
+    }
+
+    #[test]
+    fn lines_end_at_a_newline_and_a_long_one_is_refused() {
+        let mut source = std::io::Cursor::new(b"FRAME\nrest".to_vec());
+        assert_eq!(read_line(&mut source).unwrap().as_deref(), Some("FRAME"));
+        assert_eq!(read_line(&mut std::io::Cursor::new(Vec::new())).unwrap(), None);
+        assert!(read_line(&mut std::io::Cursor::new(vec![b'x'; 5000])).is_err());
     }
 
     #[test]

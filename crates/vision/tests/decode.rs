@@ -1,0 +1,55 @@
+//! Decoding: the probe and the speculatively started decoder agree with decoding on the probe's
+//! plan, frame for frame, on a video faster than the asked rate, one slower, and one scaled down.
+
+use std::path::Path;
+use std::process::Command;
+
+use understudy_vision::video::{DecodePlan, FrameReader, PixelFormat, open_planned, probe};
+
+fn frames(mut reader: FrameReader) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    while let Some(frame) = reader.next_frame().unwrap() {
+        out.push(frame.data);
+    }
+    out
+}
+
+fn agrees_with_the_probes_plan(video: &Path, fps: f64, max_side: u32) -> DecodePlan {
+    let (info, plan, reader) = open_planned(video, fps, max_side, 1).unwrap();
+    assert_eq!(info, probe(video).unwrap());
+    assert_eq!(plan, DecodePlan::new(&info, fps, max_side));
+    let got = frames(reader);
+    let expected = frames(FrameReader::open(video, &plan, PixelFormat::Yuv420p, 1).unwrap());
+    assert_eq!(got.len(), expected.len(), "{}: frames", video.display());
+    assert!(!got.is_empty());
+    assert_eq!(got[0].len(), PixelFormat::Yuv420p.frame_bytes(plan.width, plan.height));
+    for (t, (a, b)) in got.iter().zip(&expected).enumerate() {
+        assert!(a == b, "{}: frame {t} differs", video.display());
+    }
+    plan
+}
+
+#[test]
+fn a_faster_video_is_decoded_on_the_plan_while_it_is_probed() {
+    let video = understudy_testdata::shared_data().join("video/sports2d_demo.mp4");
+    // 1768 × 994 at 30 fps: asked for 15 fps at a long side of 960, every second frame, 960 × 540.
+    let plan = agrees_with_the_probes_plan(&video, 15.0, 960);
+    assert_eq!((plan.width, plan.height, plan.fps), (960, 540, 15.0));
+}
+
+#[test]
+fn a_slower_or_odd_sized_video_falls_back_to_the_probes_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("slow.mp4");
+    let status = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-f", "lavfi", "-i", "testsrc=s=322x242:d=1:r=12", "-pix_fmt", "yuv420p"])
+        .arg(&video)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // 12 fps is slower than asked: the speculative decoder's 30 fps would repeat frames.
+    let plan = agrees_with_the_probes_plan(&video, 30.0, 1920);
+    assert_eq!((plan.width, plan.height, plan.fps), (322, 242, 12.0));
+    let scaled = agrees_with_the_probes_plan(&video, 6.0, 161);
+    assert_eq!((scaled.width, scaled.height, scaled.fps), (162, 122, 6.0));
+}
