@@ -11,7 +11,10 @@
 //!   frame is searched too, but within a second of losing the person only a body near where
 //!   they were may continue the track, so a passer-by does not take it over.
 //! * **Continuity**: a crop's answer counts only if the body sits near the crop's centre at about
-//!   its size, and looks like a body (limb proportions).
+//!   its size, and looks like a body (limb proportions). A track confirmed over a few frames is
+//!   held to looser proportions near where it is: the lite model's world landmarks shrink the
+//!   limbs of a tucked, flipping body to half their length, as short as on a fractal texture, so
+//!   proportions alone cannot tell them apart; the track's history can.
 
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -51,14 +54,24 @@ impl Detection {
     /// 0.6–1.6 × an adult's length. The model reports high presence on some textures (fractals,
     /// foliage) without a person; their limbs come out stunted.
     pub fn has_human_proportions(&self) -> bool {
-        let plausible = TYPICAL_LIMBS
+        self.limbs_within(0.6, 1.6) >= 7
+    }
+
+    /// The looser test for a confirmed track (see the module's notes): six of the eight limbs
+    /// within 0.4–1.6 × an adult's length.
+    pub fn has_tracked_proportions(&self) -> bool {
+        self.limbs_within(0.4, 1.6) >= 6
+    }
+
+    /// How many of the eight limbs measure within `low`–`high` × an adult's length.
+    fn limbs_within(&self, low: f64, high: f64) -> usize {
+        TYPICAL_LIMBS
             .iter()
             .filter(|&&(a, b, typical)| {
                 let length = (self.world[a] - self.world[b]).norm();
-                (0.6 * typical..=1.6 * typical).contains(&length)
+                (low * typical..=high * typical).contains(&length)
             })
-            .count();
-        plausible >= 7
+            .count()
     }
 
     /// The crop for the next frame (MediaPipe's rule on the two auxiliary points).
@@ -88,6 +101,10 @@ impl Default for TrackerOptions {
 /// Frames a person must be gone before someone found anywhere may continue the track (1 s at 30 fps).
 const TAKE_OVER_FRAMES: usize = 30;
 
+/// Frames in a row with full human proportions after which a track is confirmed and held to the
+/// looser ones (a fractal passes the full test on a frame now and then, never on three in a row).
+const CONFIRM_FRAMES: usize = 3;
+
 pub struct Tracker<'m> {
     model: &'m mut PoseModel,
     options: TrackerOptions,
@@ -96,6 +113,9 @@ pub struct Tracker<'m> {
     /// Where the person was last seen.
     last_seen: Option<Roi>,
     lost_for: usize,
+    /// Frames in a row with full proportions since the track was (re)acquired by the search,
+    /// up to [`CONFIRM_FRAMES`].
+    confirmed: usize,
     /// Per frame: the crop centre's motion (pixels) and turn (radians), smoothed.
     velocity: [f64; 2],
     turn_rate: f64,
@@ -133,6 +153,7 @@ impl<'m> Tracker<'m> {
             next: None,
             last_seen: None,
             lost_for: 0,
+            confirmed: 0,
             velocity: [0.0; 2],
             turn_rate: 0.0,
             crop: vec![0.0; INPUT_SIDE * INPUT_SIDE * 3],
@@ -164,8 +185,23 @@ impl<'m> Tracker<'m> {
         let threshold = self.options.presence_threshold;
         if let Some(roi) = self.next {
             let found = self.run(RunKind::Tracked, frame, roi)?;
-            if found.presence >= threshold && found.has_human_proportions() && stays_in(&found, &roi) {
+            if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
                 return Ok(Some(self.accept(found)));
+            }
+            if std::env::var_os("TRACE_TRACKER").is_some() {
+                let n = found.next_roi();
+                eprintln!(
+                    "DBG frame {} tracked fail: presence {:.2} prop {} stays {} roi size {:.0} rot {:.2} -> size {:.0} rot {:.2} dist {:.0}",
+                    frame.index,
+                    found.presence,
+                    found.has_human_proportions(),
+                    stays_in(&found, &roi),
+                    roi.size,
+                    roi.rotation,
+                    n.size,
+                    n.rotation,
+                    (n.center[0] - roi.center[0]).hypot(n.center[1] - roi.center[1])
+                );
             }
         }
         self.next = None;
@@ -194,9 +230,24 @@ impl<'m> Tracker<'m> {
         let mut best: Option<Detection> = None;
         for roi in local {
             let found = self.run(RunKind::Nearby, frame, roi)?;
-            if found.presence >= threshold && found.has_human_proportions() && stays_in(&found, &roi) {
+            if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
                 best = Some(found);
                 break;
+            }
+            if std::env::var_os("TRACE_TRACKER").is_some() {
+                let n = found.next_roi();
+                eprintln!(
+                    "DBG frame {}   nearby fail: presence {:.2} prop {} stays {} roi size {:.0} rot {:.2} -> size {:.0} rot {:.2} dist {:.0}",
+                    frame.index,
+                    found.presence,
+                    found.has_human_proportions(),
+                    stays_in(&found, &roi),
+                    roi.size,
+                    roi.rotation,
+                    n.size,
+                    n.rotation,
+                    (n.center[0] - roi.center[0]).hypot(n.center[1] - roi.center[1])
+                );
             }
         }
         if best.is_none() {
@@ -206,6 +257,7 @@ impl<'m> Tracker<'m> {
                     && found.has_human_proportions()
                     && self.may_take_over(&found)
                 {
+                    self.confirmed = 0;
                     best = Some(found);
                     break;
                 }
@@ -228,6 +280,12 @@ impl<'m> Tracker<'m> {
                 Ok(None)
             }
         }
+    }
+
+    /// Whether a crop near the track holds a body: full proportions until the track is confirmed,
+    /// the looser ones after.
+    fn body_shaped(&self, found: &Detection) -> bool {
+        if self.confirmed >= CONFIRM_FRAMES { found.has_tracked_proportions() } else { found.has_human_proportions() }
     }
 
     /// Where the person would be now: the last crop moved and turned at its last rate.
@@ -256,6 +314,9 @@ impl<'m> Tracker<'m> {
     }
 
     fn accept(&mut self, found: Detection) -> Detection {
+        if self.confirmed < CONFIRM_FRAMES {
+            self.confirmed = if found.has_human_proportions() { self.confirmed + 1 } else { 0 };
+        }
         let next = found.next_roi();
         if let (Some(seen), 0) = (self.last_seen, self.lost_for) {
             // Smoothed centre velocity and turn rate, for the next prediction.
@@ -347,6 +408,26 @@ pub fn search_grid(width: u32, height: u32) -> Vec<Roi> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A detection whose eight limbs measure `scale` × an adult's.
+    fn body(scale: f64) -> Detection {
+        // Hips and shoulders apart; then, limb by limb (thighs before shins, upper arms before
+        // forearms), each far end below its near one.
+        let mut world: Vec<Vector3<f64>> = (0..BODY_LANDMARKS).map(|i| Vector3::new(i as f64, 0.0, 0.0)).collect();
+        for &(a, b, typical) in &TYPICAL_LIMBS {
+            world[b] = world[a] + Vector3::new(0.0, scale * typical, 0.0);
+        }
+        Detection { frame: 0, roi: Roi::square([0.0, 0.0], 1.0), presence: 1.0, image: Vec::new(), world }
+    }
+
+    #[test]
+    fn a_confirmed_track_accepts_shrunken_limbs_but_not_stunted_ones() {
+        assert!(body(1.0).has_human_proportions() && body(1.0).has_tracked_proportions());
+        // Mid-flip, the lite model gives half-length limbs: only a confirmed track keeps them.
+        assert!(!body(0.5).has_human_proportions() && body(0.5).has_tracked_proportions());
+        assert!(!body(0.3).has_tracked_proportions());
+        assert!(!body(1.8).has_tracked_proportions());
+    }
 
     #[test]
     fn the_search_grid_covers_the_frame_at_three_scales() {

@@ -180,9 +180,8 @@ pub fn open_planned(
     // The plan of any video at least `fps` fast, as ffmpeg expressions of the input's size (the
     // same rounding as `DecodePlan::new`).
     let side = max_side.max(64);
-    let fitted = |dim: &str| {
-        format!("if(gt(max(iw\\,ih)\\,{side})\\,max(2\\,2*round({dim}*{side}/max(iw\\,ih)/2))\\,{dim})")
-    };
+    let fitted =
+        |dim: &str| format!("if(gt(max(iw\\,ih)\\,{side})\\,max(2\\,2*round({dim}*{side}/max(iw\\,ih)/2))\\,{dim})");
     let filter = format!("fps={fps},scale=w={}:h={}:flags=area", fitted("iw"), fitted("ih"));
     let speculative = FrameReader::spawn(path, &filter, Stream::Y4m, threads);
     let info = probe(path)?;

@@ -84,8 +84,9 @@ fn pose2sim_extraction_retargets_to_the_g1_within_the_quality_limits() {
 fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
     // A man stands on a box, flips off it and runs right, behind a tree; a woman walks right to
     // left in front of the box meanwhile (her hips at x < 520 px from frame 150 on, his at > 700).
-    // The lite model loses him at the top of the flip and behind the tree: 26 frames of 230.
-    let extraction = check_clip("sports2d_demo.mp4", 0.85);
+    // The lite model shrinks his limbs mid-flip to fractal-like proportions; the confirmed track
+    // keeps him (228 of 230 frames, the issue asks for 95 %).
+    let extraction = check_clip("sports2d_demo.mp4", 0.95);
     for d in extraction.detections.iter().flatten().filter(|d| d.frame >= 150) {
         let hip_x = 0.5 * (d.image[23][0] + d.image[24][0]);
         assert!(hip_x > 650.0, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
