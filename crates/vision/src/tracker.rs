@@ -188,21 +188,6 @@ impl<'m> Tracker<'m> {
             if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
                 return Ok(Some(self.accept(found)));
             }
-            if std::env::var_os("TRACE_TRACKER").is_some() {
-                let n = found.next_roi();
-                eprintln!(
-                    "DBG frame {} tracked fail: presence {:.2} prop {} stays {} roi size {:.0} rot {:.2} -> size {:.0} rot {:.2} dist {:.0}",
-                    frame.index,
-                    found.presence,
-                    found.has_human_proportions(),
-                    stays_in(&found, &roi),
-                    roi.size,
-                    roi.rotation,
-                    n.size,
-                    n.rotation,
-                    (n.center[0] - roi.center[0]).hypot(n.center[1] - roi.center[1])
-                );
-            }
         }
         self.next = None;
         // Near the last sighting first: the predicted crop turned either way and enlarged (a
@@ -215,7 +200,11 @@ impl<'m> Tracker<'m> {
                 local.push(Roi { center: seen.center, size: seen.size * k, rotation: seen.rotation + turn });
             }
         }
-        let searching = self.last_seen.is_none() || self.lost_for.is_multiple_of(self.options.search_every.max(1));
+        // The frame-wide search waits a frame after a loss: a person lost for one frame (the top
+        // of a flip, behind a post) is found again by the next tracked or nearby crop, and the
+        // search would cost a dozen runs for nothing.
+        let searching = self.last_seen.is_none()
+            || (self.lost_for > 0 && (self.lost_for - 1).is_multiple_of(self.options.search_every.max(1)));
         let mut global = if searching { search_grid(frame.width, frame.height) } else { Vec::new() };
         // Crops that cannot hold a body allowed to take over (see `may_take_over`) cost no run.
         if let (Some(seen), true) = (self.predicted(), self.lost_for < TAKE_OVER_FRAMES) {
@@ -233,21 +222,6 @@ impl<'m> Tracker<'m> {
             if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
                 best = Some(found);
                 break;
-            }
-            if std::env::var_os("TRACE_TRACKER").is_some() {
-                let n = found.next_roi();
-                eprintln!(
-                    "DBG frame {}   nearby fail: presence {:.2} prop {} stays {} roi size {:.0} rot {:.2} -> size {:.0} rot {:.2} dist {:.0}",
-                    frame.index,
-                    found.presence,
-                    found.has_human_proportions(),
-                    stays_in(&found, &roi),
-                    roi.size,
-                    roi.rotation,
-                    n.size,
-                    n.rotation,
-                    (n.center[0] - roi.center[0]).hypot(n.center[1] - roi.center[1])
-                );
             }
         }
         if best.is_none() {
