@@ -202,6 +202,53 @@ mod tests {
     }
 
     #[test]
+    fn the_fast_inside_path_matches_bounds_checked_sampling_everywhere() {
+        // A textured 37 × 29 YUV frame, cropped turned and hanging over two edges.
+        let (w, h) = (37usize, 29usize);
+        let bytes = PixelFormat::Yuv420p.frame_bytes(w as u32, h as u32);
+        let data: Vec<u8> = (0..bytes).map(|i| ((i * 2_654_435_761) >> 13) as u8).collect();
+        let frame = Frame { index: 0, width: w as u32, height: h as u32, format: PixelFormat::Yuv420p, data };
+        let roi = Roi { center: [30.0, 20.0], size: 24.0, rotation: 0.7 };
+        let side = 16;
+        let mut out = vec![0.0; side * side * 3];
+        crop_into(&frame, &roi, side, &mut out);
+        let (cw, ch) = (w.div_ceil(2), h.div_ceil(2));
+        let plane = |range: std::ops::Range<usize>, width, height, black| Plane {
+            data: &frame.data[range],
+            width,
+            height,
+            channels: 1,
+            black,
+        };
+        let luma = plane(0..w * h, w, h, 16.0);
+        let u = plane(w * h..w * h + cw * ch, cw, ch, 128.0);
+        let v = plane(w * h + cw * ch..bytes, cw, ch, 128.0);
+        let mut inside = 0;
+        for row in 0..side {
+            for col in 0..side {
+                let [x, y] = roi.to_image(col as f64 + 0.5, row as f64 + 0.5, side as f64);
+                let (x, y) = ((x - 0.5) as f32, (y - 0.5) as f32);
+                let (cx, cy) = (0.5 * x - 0.25, 0.5 * y - 0.25);
+                let (l, u, v) =
+                    (1.164 * (luma.sample(x, y, 0) - 16.0), u.sample(cx, cy, 0) - 128.0, v.sample(cx, cy, 0) - 128.0);
+                let expected =
+                    [l + 1.596 * v, l - 0.392 * u - 0.813 * v, l + 2.017 * u].map(|c| (c / 255.0).clamp(0.0, 1.0));
+                let got = &out[3 * (row * side + col)..3 * (row * side + col) + 3];
+                for k in 0..3 {
+                    assert!(
+                        (got[k] - expected[k]).abs() < 1e-3,
+                        "({col}, {row}) channel {k}: {} vs {}",
+                        got[k],
+                        expected[k]
+                    );
+                }
+                inside += usize::from((1.0..w as f32 - 3.0).contains(&x) && (1.0..h as f32 - 3.0).contains(&y));
+            }
+        }
+        assert!(inside > side * side / 4 && inside < side * side, "both paths ran: {inside} inside");
+    }
+
+    #[test]
     fn an_unrotated_crop_of_the_frame_size_copies_pixels() {
         let frame = gradient(16, 16);
         let mut out = vec![0.0; 16 * 16 * 3];
