@@ -149,7 +149,8 @@ pub struct IkSolver<'r> {
     candidate: Vec<f64>,
     separations: Vec<Separation>,
     nonzero: Vec<usize>,
-    /// The constant-velocity prediction `q̂` (MuJoCo layout) and the frame time, while smoothing.
+    /// The prediction `q̂` (MuJoCo layout; see [`SMOOTHING_MOMENTUM`]) and the frame time, while
+    /// smoothing.
     prediction: Vec<f64>,
     prediction_dt: Option<f64>,
 }
@@ -178,8 +179,9 @@ impl<'r> IkSolver<'r> {
         }
     }
 
-    /// Smooths the following solves toward the continuation of the last two frames (`before` at t−2, `last` at t−1, `dt_secs` apart); `None` stops smoothing (a clip's
-    /// first two frames). Has no effect while [`IkConfig::smoothing`] is 0.
+    /// Smooths the following solves toward the continuation of the last two frames (`before` at
+    /// t−2, `last` at t−1, `dt` seconds apart); `None` stops smoothing (a clip's first two frames).
+    /// Has no effect while [`IkConfig::smoothing`] is 0.
     pub fn set_history(&mut self, history: Option<(&[f64], &[f64], f64)>) {
         self.prediction_dt = None;
         let Some((before, last, dt)) = history else { return };

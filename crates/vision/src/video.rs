@@ -12,7 +12,7 @@
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{Receiver, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use serde::Serialize;
@@ -188,12 +188,13 @@ pub fn open_planned(
     let plan = DecodePlan::new(&info, fps, max_side);
     if (plan.fps - fps).abs() <= 1e-9 * fps {
         let mut reader = speculative?;
-        match reader.header() {
-            // No header: ffmpeg wrote no frame; the reader reports why on its first read.
-            None => return Ok((info, plan, reader)),
-            Some(header) if header.matches(&plan) => return Ok((info, plan, reader)),
-            Some(_) => {}
+        // No header: ffmpeg wrote no frame; the reader reports why on its first read.
+        if reader.header().is_none_or(|header| header.matches(&plan)) {
+            return Ok((info, plan, reader));
         }
+    } else {
+        // Stopped before the second decoder starts, so the two do not share the cores.
+        drop(speculative);
     }
     let reader = FrameReader::open(path, &plan, PixelFormat::Yuv420p, threads)?;
     Ok((info, plan, reader))
@@ -227,7 +228,7 @@ impl Y4mHeader {
             match key {
                 "W" => width = value.parse::<u32>().ok(),
                 "H" => height = value.parse::<u32>().ok(),
-                "F" => fps = value.split_once(':').and_then(|(n, d)| parse_rate(&format!("{n}/{d}"))),
+                "F" => fps = parse_rate(&value.replacen(':', "/", 1)),
                 "C" if !value.starts_with("420") => return Err(format!("chroma {value}, expected 4:2:0")),
                 _ => {}
             }
@@ -291,61 +292,9 @@ impl FrameReader {
         let (header_sender, header) = sync_channel(1);
         let reader = std::thread::spawn(move || {
             let mut stdout = std::io::BufReader::new(stdout);
-            let (width, height, format) = match stream {
-                Stream::Raw { width, height, format } => (width, height, format),
-                Stream::Y4m => match read_line(&mut stdout).map(|line| line.map(|l| Y4mHeader::parse(&l))) {
-                    Ok(Some(Ok(header))) => {
-                        let _ = header_sender.send(header);
-                        (header.width, header.height, PixelFormat::Yuv420p)
-                    }
-                    Ok(None) => return,
-                    Ok(Some(Err(problem))) => {
-                        let _ = sender.send(Err(std::io::Error::new(std::io::ErrorKind::InvalidData, problem)));
-                        return;
-                    }
-                    Err(e) => {
-                        let _ = sender.send(Err(e));
-                        return;
-                    }
-                },
-            };
-            drop(header_sender);
-            let frame_bytes = format.frame_bytes(width, height);
-            for index in 0.. {
-                if stream == Stream::Y4m {
-                    match read_line(&mut stdout) {
-                        Ok(None) => break,
-                        Ok(Some(line)) if line.starts_with("FRAME") => {}
-                        Ok(Some(line)) => {
-                            let problem = format!("expected a YUV4MPEG2 frame, got {line:?}");
-                            let _ = sender.send(Err(std::io::Error::new(std::io::ErrorKind::InvalidData, problem)));
-                            break;
-                        }
-                        Err(e) => {
-                            let _ = sender.send(Err(e));
-                            break;
-                        }
-                    }
-                }
-                // A buffer handed back by `recycle`, else a new one: no fresh pages per frame.
-                let mut data = spare.try_recv().unwrap_or_else(|_| vec![0u8; frame_bytes]);
-                match read_full(&mut stdout, &mut data) {
-                    Ok(0) if stream != Stream::Y4m => break,
-                    Ok(n) if n < frame_bytes => {
-                        let cut = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "a cut frame");
-                        let _ = sender.send(Err(cut));
-                        break;
-                    }
-                    Ok(_) => {
-                        if sender.send(Ok(Frame { index, width, height, format, data })).is_err() {
-                            break;
-                        }
-                    }
-                    Err(e) => {
-                        let _ = sender.send(Err(e));
-                        break;
-                    }
-                }
+            // A failure is the stream's last item; the consumer turns it into a decoding error.
+            if let Err(e) = read_frames(&mut stdout, stream, header_sender, &sender, &spare) {
+                let _ = sender.send(Err(e));
             }
         });
         let stderr = std::thread::spawn(move || {
@@ -428,18 +377,68 @@ impl Drop for FrameReader {
     }
 }
 
-/// One `\\n`-ended line (without it); `None` at the end of the stream. Stream headers are short: a
-/// line over 4 KiB is an error.
-fn read_line(source: &mut impl BufRead) -> std::io::Result<Option<String>> {
+/// Reads `stream`'s frames from ffmpeg's stdout into `frames` until the stream ends or the
+/// consumer leaves; a YUV4MPEG2 stream's header goes to `header` first. Buffers come from `spare`
+/// where the consumer handed some back (no fresh pages per frame).
+fn read_frames(
+    stdout: &mut impl BufRead,
+    stream: Stream,
+    header: SyncSender<Y4mHeader>,
+    frames: &SyncSender<std::io::Result<Frame>>,
+    spare: &Receiver<Vec<u8>>,
+) -> std::io::Result<()> {
+    let invalid = |problem: String| std::io::Error::new(std::io::ErrorKind::InvalidData, problem);
     let mut line = Vec::new();
-    source.by_ref().take(4096).read_until(b'\n', &mut line)?;
+    let (width, height, format) = match stream {
+        Stream::Raw { width, height, format } => (width, height, format),
+        Stream::Y4m => {
+            if !read_line(stdout, &mut line)? {
+                return Ok(());
+            }
+            let parsed = Y4mHeader::parse(&String::from_utf8_lossy(&line)).map_err(invalid)?;
+            let _ = header.send(parsed);
+            (parsed.width, parsed.height, PixelFormat::Yuv420p)
+        }
+    };
+    drop(header);
+    let frame_bytes = format.frame_bytes(width, height);
+    for index in 0.. {
+        if stream == Stream::Y4m {
+            if !read_line(stdout, &mut line)? {
+                return Ok(());
+            }
+            if !line.starts_with(b"FRAME") {
+                return Err(invalid(format!("expected a YUV4MPEG2 frame, got {:?}", String::from_utf8_lossy(&line))));
+            }
+        }
+        let mut data = spare.try_recv().unwrap_or_else(|_| vec![0u8; frame_bytes]);
+        match read_full(stdout, &mut data)? {
+            0 if stream != Stream::Y4m => return Ok(()),
+            n if n < frame_bytes => {
+                return Err(std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "a cut frame"));
+            }
+            _ => {
+                if frames.send(Ok(Frame { index, width, height, format, data })).is_err() {
+                    return Ok(());
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One newline-ended line into `line` (without it; the buffer is reused from frame to frame);
+/// `false` at the end of the stream. Stream headers are short: a line over 4 KiB is an error.
+fn read_line(source: &mut impl BufRead, line: &mut Vec<u8>) -> std::io::Result<bool> {
+    line.clear();
+    source.by_ref().take(4096).read_until(b'\n', line)?;
     if line.is_empty() {
-        return Ok(None);
+        return Ok(false);
     }
     if line.pop() != Some(b'\n') {
         return Err(std::io::Error::new(std::io::ErrorKind::InvalidData, "a stream header without its end"));
     }
-    Ok(Some(String::from_utf8_lossy(&line).into_owned()))
+    Ok(true)
 }
 
 fn read_full(source: &mut impl Read, buffer: &mut [u8]) -> std::io::Result<usize> {
@@ -482,10 +481,12 @@ mod tests {
 
     #[test]
     fn lines_end_at_a_newline_and_a_long_one_is_refused() {
+        let mut line = Vec::new();
         let mut source = std::io::Cursor::new(b"FRAME\nrest".to_vec());
-        assert_eq!(read_line(&mut source).unwrap().as_deref(), Some("FRAME"));
-        assert_eq!(read_line(&mut std::io::Cursor::new(Vec::new())).unwrap(), None);
-        assert!(read_line(&mut std::io::Cursor::new(vec![b'x'; 5000])).is_err());
+        assert!(read_line(&mut source, &mut line).unwrap());
+        assert_eq!(line, b"FRAME");
+        assert!(!read_line(&mut std::io::Cursor::new(Vec::new()), &mut line).unwrap());
+        assert!(read_line(&mut std::io::Cursor::new(vec![b'x'; 5000]), &mut line).is_err());
     }
 
     #[test]
