@@ -3,10 +3,14 @@
 //! The data is never copied into the repository: tests read it from `shared/data` beside the
 //! checkout (found by walking up from the workspace), or from `UNDERSTUDY_SHARED_DATA`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
+/// The checkout's root. `cargo test` names the running test's package directory at run time; the
+/// compile-time one can be another checkout's when clones share a target directory.
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    let package =
+        std::env::var_os("CARGO_MANIFEST_DIR").map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
+    package.join("../..")
 }
 
 /// The shared data folder. Panics with a hint when it cannot be found: a test that needs real data
