@@ -175,9 +175,14 @@ pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, json: bool) ->
         b.runs.tracked, b.runs.nearby, b.runs.search, b.runs.refine
     );
     println!("  bare model   {:>7.1} frames/s", b.model_frames_per_sec);
-    println!("  ratio        {:>7.3}", b.ratio);
     println!(
-        "  time: tracking {:.2} s (crops {:.2} s, model {:.2} s), waiting for frames {:.2} s, fit {:.3} s, total {:.2} s",
+        "  ratio        {:>7.3} (after the first frame {:.3}; ceiling {:.3}: ffmpeg's start and every model run, nothing else)",
+        b.ratio, b.steady_ratio, b.ceiling
+    );
+    println!(
+        "  time: first frame {:.2} s, tracking {:.2} s (crops {:.2} s, model {:.2} s), waiting for frames {:.2} s, \
+         fit {:.3} s, total {:.2} s",
+        b.timings.first_frame_secs,
         b.timings.tracking_secs,
         b.timings.crop_secs,
         b.timings.model_secs,

@@ -28,6 +28,12 @@ pub struct ExtractBench {
     pub extract_frames_per_sec: f64,
     pub model_frames_per_sec: f64,
     pub ratio: f64,
+    /// The ratio over the frames after the first: extraction once ffmpeg has started.
+    pub steady_ratio: f64,
+    /// The ratio extraction would reach if cropping, tracking and decoding after the first frame cost
+    /// nothing: the bare model's time for every frame over ffmpeg's start plus the bare model's time
+    /// for every run extraction made (tracking searches and refinements included).
+    pub ceiling: f64,
     pub timings: Timings,
 }
 
@@ -72,6 +78,9 @@ pub fn run(video: &Path, model_path: &Path, threads: usize, options: &ExtractOpt
     let frames = extraction.report.decoded_frames;
     let model_fps = runs as f64 / model_secs;
     let extract_fps = frames as f64 / extraction.timings.total_secs;
+    let t = &extraction.timings;
+    let steady_fps = frames.saturating_sub(1) as f64 / (t.total_secs - t.first_frame_secs).max(1e-9);
+    let ceiling = ceiling(frames, extraction.inferences, t.first_frame_secs, model_fps);
     Ok(ExtractBench {
         video: video.to_path_buf(),
         model: model_path.to_path_buf(),
@@ -82,6 +91,31 @@ pub fn run(video: &Path, model_path: &Path, threads: usize, options: &ExtractOpt
         extract_frames_per_sec: extract_fps,
         model_frames_per_sec: model_fps,
         ratio: extract_fps / model_fps,
+        steady_ratio: steady_fps / model_fps,
+        ceiling,
         timings: extraction.timings,
     })
+}
+
+/// The ratio of `frames` at the bare `model_fps` to an extraction that waited `first_frame_secs` for
+/// ffmpeg and then spent only the bare model's time on each of its `runs`.
+fn ceiling(frames: usize, runs: usize, first_frame_secs: f64, model_fps: f64) -> f64 {
+    (frames as f64 / model_fps) / (first_frame_secs + runs as f64 / model_fps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ceiling;
+
+    #[test]
+    fn the_ceiling_charges_ffmpegs_start_and_every_extra_run() {
+        // 50 frames at 76 runs/s are 0.658 s of model; 0.1 s of start and 52 runs make 0.784 s.
+        assert!((ceiling(50, 52, 0.1, 76.0) - 0.8389).abs() < 1e-3);
+        // One run a frame and no start: the model's own speed.
+        assert!((ceiling(230, 230, 0.0, 70.0) - 1.0).abs() < 1e-12);
+        // Sports2D with lite: 287 runs for 230 frames alone leave 0.80; ffmpeg's 0.15 s start
+        // takes it to 0.77, whatever else is free.
+        assert!((ceiling(230, 287, 0.0, 76.4) - 0.8014).abs() < 1e-3);
+        assert!((ceiling(230, 287, 0.15, 76.4) - 0.7703).abs() < 1e-3);
+    }
 }

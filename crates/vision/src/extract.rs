@@ -42,7 +42,10 @@ impl Default for ExtractOptions {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Timings {
     pub total_secs: f64,
-    /// Waiting for ffmpeg's next frame (decoding that did not overlap inference).
+    /// From the start until the first frame was in hand: ffmpeg's start, the probe beside it, and
+    /// the first decode (nothing else can run before it).
+    pub first_frame_secs: f64,
+    /// Waiting for ffmpeg's frames after the first (decoding that did not overlap inference).
     pub decode_wait_secs: f64,
     /// Cropping plus model runs, and the two parts.
     pub tracking_secs: f64,
@@ -113,7 +116,11 @@ pub fn extract(
     loop {
         let waited = Instant::now();
         let Some(frame) = reader.next_frame()? else { break };
-        timings.decode_wait_secs += waited.elapsed().as_secs_f64();
+        if detections.is_empty() {
+            timings.first_frame_secs = start.elapsed().as_secs_f64();
+        } else {
+            timings.decode_wait_secs += waited.elapsed().as_secs_f64();
+        }
         let tracked = Instant::now();
         detections.push(tracker.step(&frame)?);
         reader.recycle(frame);
