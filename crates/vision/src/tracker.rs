@@ -183,13 +183,13 @@ impl<'m> Tracker<'m> {
     /// The person on `frame`, or `None` where none was found.
     pub fn step(&mut self, frame: &Frame) -> Result<Option<Detection>> {
         let threshold = self.options.presence_threshold;
-        if let Some(roi) = self.next {
+        let tracked = self.next.take();
+        if let Some(roi) = tracked {
             let found = self.run(RunKind::Tracked, frame, roi)?;
             if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
                 return Ok(Some(self.accept(found)));
             }
         }
-        self.next = None;
         // Near the last sighting first: the predicted crop turned either way and enlarged (a
         // person flipping or diving turns faster than one frame's prediction), then the frame.
         let mut local = Vec::new();
@@ -217,7 +217,9 @@ impl<'m> Tracker<'m> {
         // pass the acquisition test, and within a second of losing someone, be near where they
         // were (else a passer-by would take over the track).
         let mut best: Option<Detection> = None;
-        for roi in local {
+        // The first nearby crop of a frame just lost is the tracked one (the prediction one frame
+        // on); the model gives the same answer twice, so it is not asked again.
+        for roi in local.into_iter().filter(|roi| Some(*roi) != tracked) {
             let found = self.run(RunKind::Nearby, frame, roi)?;
             if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
                 best = Some(found);

@@ -91,6 +91,13 @@ fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
         let hip_x = 0.5 * (d.image[23][0] + d.image[24][0]);
         assert!(hip_x > 650.0, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
     }
+    // Model runs are extraction's cost: 278 for the 230 frames (9 to find him on the first frame;
+    // a frame where the tracked crop loses him asks the crops near him, never the tracked one
+    // again, then refines the find twice). 287 when the tracked crop was asked twice.
+    let runs = extraction.runs;
+    let total = runs.tracked + runs.nearby + runs.search + runs.refine;
+    assert_eq!(total, extraction.inferences);
+    assert!(total <= 280 && runs.nearby <= 27, "{runs:?}");
 }
 
 #[test]
