@@ -12,7 +12,7 @@
 //!   they were may continue the track, so a passer-by does not take it over.
 //! * **Continuity**: a crop's answer counts only if the body sits near the crop's centre at about
 //!   its size, and looks like a body (limb proportions). A track confirmed over a few frames is
-//!   held to looser proportions near where it is: the lite model's world landmarks shrink the
+//!   held to looser proportions and a lower presence near where it is: the lite model's world landmarks shrink the
 //!   limbs of a tucked, flipping body to half their length, as short as on a fractal texture, so
 //!   proportions alone cannot tell them apart; the track's history can.
 
@@ -85,6 +85,13 @@ impl Detection {
 pub struct TrackerOptions {
     /// Pose presence above which a tracked crop still holds the person.
     pub presence_threshold: f32,
+    /// The same for a confirmed track (see the module's notes). Mid-flip the lite model's presence
+    /// on the man sits near 0.5 for frames in a row (0.48, 0.43, 0.36), and at 0.5 a thousandth of
+    /// a level in the crop decided whether the track held: over four renderings of the Sports2D
+    /// input (two crop samplers, 1920- and 1280-pixel frames) × lite and full, he was seen on 217–228
+    /// of 230 frames at 0.5, 225–230 at 0.4, 228–230 at 0.3. The body-shape and stays-in-the-crop
+    /// tests still apply, and only a confirmed track gets the lower threshold.
+    pub confirmed_presence_threshold: f32,
     /// Presence a searched crop needs to (re)acquire the person: higher, since the search has no
     /// person detector and scans many crops.
     pub acquire_threshold: f32,
@@ -94,7 +101,7 @@ pub struct TrackerOptions {
 
 impl Default for TrackerOptions {
     fn default() -> Self {
-        Self { presence_threshold: 0.5, acquire_threshold: 0.9, search_every: 5 }
+        Self { presence_threshold: 0.5, confirmed_presence_threshold: 0.3, acquire_threshold: 0.9, search_every: 5 }
     }
 }
 
@@ -182,7 +189,11 @@ impl<'m> Tracker<'m> {
 
     /// The person on `frame`, or `None` where none was found.
     pub fn step(&mut self, frame: &Frame) -> Result<Option<Detection>> {
-        let threshold = self.options.presence_threshold;
+        let threshold = if self.confirmed >= CONFIRM_FRAMES {
+            self.options.confirmed_presence_threshold
+        } else {
+            self.options.presence_threshold
+        };
         let tracked = self.next.take();
         if let Some(roi) = tracked {
             let found = self.run(RunKind::Tracked, frame, roi)?;

@@ -101,6 +101,23 @@ fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
 }
 
 #[test]
+fn sports2d_tracking_holds_when_every_crop_changes_a_little() {
+    // The same clip decoded at 1280 pixels instead of 1768: every crop the model sees differs
+    // slightly. At the old presence threshold the flip's track hung on such differences (217 to
+    // 228 of 230 frames over four renderings); the track must not.
+    let mut model = PoseModel::load(&lite_model(), 0).unwrap();
+    let options = ExtractOptions { max_side: 1280, ..ExtractOptions::default() };
+    let extraction = extract(&video("sports2d_demo.mp4"), &mut model, &options, &mut |_, _| {}).unwrap();
+    let r = &extraction.report;
+    assert!(r.person_fraction >= 0.95, "person on {} of {} frames", r.frames_with_person, r.decoded_frames);
+    let scale = 1280.0 / 1768.0;
+    for d in extraction.detections.iter().flatten().filter(|d| d.frame >= 150) {
+        let hip_x = 0.5 * (d.image[23][0] + d.image[24][0]);
+        assert!(hip_x > 650.0 * scale, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
+    }
+}
+
+#[test]
 fn sports2d_extraction_retargets_to_the_g1_within_the_quality_limits() {
     retarget_within_limits("sports2d_demo.mp4");
 }
