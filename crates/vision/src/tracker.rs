@@ -12,9 +12,9 @@
 //!   they were may continue the track, so a passer-by does not take it over.
 //! * **Continuity**: a crop's answer counts only if the body sits near the crop's centre at about
 //!   its size, and looks like a body (limb proportions). A track confirmed over a few frames is
-//!   held to looser proportions and a lower presence near where it is: the lite model's world landmarks shrink the
-//!   limbs of a tucked, flipping body to half their length, as short as on a fractal texture, so
-//!   proportions alone cannot tell them apart; the track's history can.
+//!   held to looser proportions and a lower presence near where it is: the lite model's world
+//!   landmarks shrink the limbs of a tucked, flipping body to half their length, as short as on a
+//!   fractal texture, so proportions alone cannot tell them apart; the track's history can.
 
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -88,8 +88,8 @@ pub struct TrackerOptions {
     /// The same for a confirmed track (see the module's notes). Mid-flip the lite model's presence
     /// on the man sits near 0.5 for frames in a row (0.48, 0.43, 0.36), and at 0.5 a thousandth of
     /// a level in the crop decided whether the track held: over four renderings of the Sports2D
-    /// input (two crop samplers, 1920- and 1280-pixel frames) × lite and full, he was seen on 217–228
-    /// of 230 frames at 0.5, 225–230 at 0.4, 228–230 at 0.3. The body-shape and stays-in-the-crop
+    /// input (this crop and a fixed-point one measured and left out, 1920- and 1280-pixel frames)
+    /// × lite and full, he was seen on 217–228 of 230 frames at 0.5, 225–230 at 0.4, 228–230 at 0.3. The body-shape and stays-in-the-crop
     /// tests still apply, and only a confirmed track gets the lower threshold.
     pub confirmed_presence_threshold: f32,
     /// Presence a searched crop needs to (re)acquire the person: higher, since the search has no

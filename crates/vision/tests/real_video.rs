@@ -87,13 +87,11 @@ fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
     // The lite model shrinks his limbs mid-flip to fractal-like proportions; the confirmed track
     // keeps him (228 of 230 frames, the issue asks for 95 %).
     let extraction = check_clip("sports2d_demo.mp4", 0.95);
-    for d in extraction.detections.iter().flatten().filter(|d| d.frame >= 150) {
-        let hip_x = 0.5 * (d.image[23][0] + d.image[24][0]);
-        assert!(hip_x > 650.0, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
-    }
-    // Model runs are extraction's cost: 278 for the 230 frames (9 to find him on the first frame;
+    assert_never_on_the_woman(&extraction, 1.0);
+    // Model runs are extraction's cost: 251 for the 230 frames (9 to find him on the first frame;
     // a frame where the tracked crop loses him asks the crops near him, never the tracked one
-    // again, then refines the find twice). 287 when the tracked crop was asked twice.
+    // again, then refines the find twice). 287 when the tracked crop was asked twice and the
+    // track held only above presence 0.5.
     let runs = extraction.runs;
     let total = runs.tracked + runs.nearby + runs.search + runs.refine;
     assert_eq!(total, extraction.inferences);
@@ -110,7 +108,12 @@ fn sports2d_tracking_holds_when_every_crop_changes_a_little() {
     let extraction = extract(&video("sports2d_demo.mp4"), &mut model, &options, &mut |_, _| {}).unwrap();
     let r = &extraction.report;
     assert!(r.person_fraction >= 0.95, "person on {} of {} frames", r.frames_with_person, r.decoded_frames);
-    let scale = 1280.0 / 1768.0;
+    assert_never_on_the_woman(&extraction, 1280.0 / 1768.0);
+}
+
+/// From frame 150 on the woman's hips are at x < 520 px of the 1768-pixel frame and the man's at
+/// > 700: the track's hips must stay right of 650 px (× `scale` for a smaller working frame).
+fn assert_never_on_the_woman(extraction: &understudy_vision::Extraction, scale: f64) {
     for d in extraction.detections.iter().flatten().filter(|d| d.frame >= 150) {
         let hip_x = 0.5 * (d.image[23][0] + d.image[24][0]);
         assert!(hip_x > 650.0 * scale, "frame {}: the track is at x = {hip_x:.0}, on the woman", d.frame);
