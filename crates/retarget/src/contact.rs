@@ -36,6 +36,13 @@ pub struct ContactConfig {
     /// farther: tracking jitter is removed, a real pivot or shuffle is kept.
     #[serde(default = "ContactConfig::default_max_drift")]
     pub max_drift_m: f64,
+    /// A collision geometry deeper than this (metres) below the floor after a frame's IK stages
+    /// is lifted out by the IK itself: the limb is pushed up and the rest of the body stays where
+    /// it tracks (a hand under a body lying down). Shallower penetrations, and all of them with
+    /// `inf`, are taken out by lifting the whole robot for that frame. Above the feet's contact
+    /// noise, so a locked foot is not pushed around.
+    #[serde(default = "ContactConfig::default_floor_tolerance")]
+    pub floor_tolerance_m: f64,
 }
 
 impl ContactConfig {
@@ -57,6 +64,9 @@ impl ContactConfig {
     fn default_max_drift() -> f64 {
         0.08
     }
+    fn default_floor_tolerance() -> f64 {
+        0.005
+    }
 }
 
 impl Default for ContactConfig {
@@ -68,6 +78,7 @@ impl Default for ContactConfig {
             blend_secs: Self::default_blend(),
             locked_weight_gain: Self::default_weight_gain(),
             max_drift_m: Self::default_max_drift(),
+            floor_tolerance_m: Self::default_floor_tolerance(),
         }
     }
 }

@@ -111,16 +111,28 @@ impl BodyTarget {
     }
 }
 
-/// Two body-fixed points to be pushed apart along `normal` (world, from the first body toward the
-/// second) until their separation `n · (p₁ − p₀)` reaches `required_m`: a one-sided soft task used
-/// to undo self-collisions. Points are given in their bodies' frames.
+/// Two points to be pushed apart along `normal` (world, from the first toward the second) until
+/// their separation `n · (p₁ − p₀)` reaches `required_m`: a one-sided soft task used to undo
+/// self-collisions and to lift a limb out of the floor. A point is fixed to a body (index as in
+/// `Robot::body_names`, the point in the body's frame) or, with `None`, to the world (the point in
+/// world coordinates: the floor under a limb).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Separation {
-    pub bodies: [usize; 2],
+    pub bodies: [Option<usize>; 2],
     pub points_in_body: [Vec3; 2],
     pub normal: Vec3,
     pub required_m: f64,
     pub weight: f64,
+}
+
+impl Separation {
+    /// Point `i` in world coordinates at the kinematics' configuration.
+    fn point(&self, kinematics: &Kinematics<'_>, i: usize) -> Vec3 {
+        match self.bodies[i] {
+            Some(body) => kinematics.body_pos(body) + kinematics.body_quat(body) * self.points_in_body[i],
+            None => self.points_in_body[i],
+        }
+    }
 }
 
 /// How a solve went.
@@ -210,10 +222,7 @@ impl<'r> IkSolver<'r> {
 
     /// A separation's gap `n · (p₁ − p₀)` at the current configuration.
     fn separation_gap(&self, s: &Separation) -> f64 {
-        let point = |i: usize| {
-            self.kinematics.body_pos(s.bodies[i]) + self.kinematics.body_quat(s.bodies[i]) * s.points_in_body[i]
-        };
-        s.normal.dot(&(point(1) - point(0)))
+        s.normal.dot(&(s.point(&self.kinematics, 1) - s.point(&self.kinematics, 0)))
     }
 
     /// How far a separation still is from its requirement at the current configuration (≥ 0).
@@ -356,14 +365,17 @@ impl<'r> IkSolver<'r> {
                 continue;
             }
             let shortfall = (-excess).max(0.0);
-            // d/dv of n · (p₁ − p₀) = nᵀ (J₁ − J₀), each Jacobian at its body's point.
-            let point = |i: usize| {
-                self.kinematics.body_pos(separation.bodies[i])
-                    + self.kinematics.body_quat(separation.bodies[i]) * separation.points_in_body[i]
-            };
-            let (p0, p1) = (point(0), point(1));
-            self.kinematics.point_jacobian_into(separation.bodies[0], &p0, &mut self.jacp);
-            self.kinematics.point_jacobian_into(separation.bodies[1], &p1, &mut self.jacp_other);
+            // d/dv of n · (p₁ − p₀) = nᵀ (J₁ − J₀), each Jacobian at its body's point (a world
+            // point's is zero).
+            for (i, jac) in [(0, &mut self.jacp), (1, &mut self.jacp_other)] {
+                match separation.bodies[i] {
+                    Some(body) => {
+                        let point = separation.point(&self.kinematics, i);
+                        self.kinematics.point_jacobian_into(body, &point, jac);
+                    }
+                    None => jac.fill(0.0),
+                }
+            }
             let n = separation.normal;
             let row: Vec<f64> = (0..nv)
                 .map(|i| (0..3).map(|k| n[k] * (self.jacp_other[k * nv + i] - self.jacp[k * nv + i])).sum())

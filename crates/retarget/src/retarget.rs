@@ -261,16 +261,19 @@ pub fn retarget(
             let window = (t > 0).then_some((&previous[..], dt));
             iterations += solver.solve(&mut qpos, window, &stage_targets).iterations;
         }
-        // Self-collisions: push the touching bodies apart and solve the last stage again, until
-        // nothing touches (each round adds the contacts it finds).
-        // What still touches after the last round is kept for the report.
+        // Self-collisions and limbs in the floor: push the touching bodies apart (and up out of the
+        // floor) and solve the last stage again, until nothing touches (each round adds the
+        // contacts it finds). What still touches itself after the last round is kept for the
+        // report; what is still in the floor is left to the whole-body lift below.
         let mut separations = Vec::new();
         let mut stuck = false;
         for round in 0..=SELF_COLLISION_ROUNDS {
             kin.set_qpos(&qpos);
             kin.forward();
             let contacts = kin.self_contacts();
-            if contacts.is_empty() {
+            let in_floor: Vec<(usize, Vec3)> =
+                kin.collision_low_points().filter(|(_, low)| low.z < -map.contact.floor_tolerance_m).collect();
+            if contacts.is_empty() && (in_floor.is_empty() || round == SELF_COLLISION_ROUNDS) {
                 touching.push(Vec::new());
                 break;
             }
@@ -287,15 +290,20 @@ pub fn retarget(
                 }
                 break;
             }
-            separations.extend(contacts.iter().map(|c| {
-                let local = |i: usize| kin.body_quat(c.bodies[i]).inverse() * (c.position - kin.body_pos(c.bodies[i]));
-                Separation {
-                    bodies: c.bodies,
-                    points_in_body: [local(0), local(1)],
-                    normal: c.normal,
-                    required_m: c.depth_m + SELF_COLLISION_CLEARANCE_M,
-                    weight: SELF_COLLISION_WEIGHT,
-                }
+            let local = |body: usize, point: Vec3| kin.body_quat(body).inverse() * (point - kin.body_pos(body));
+            separations.extend(contacts.iter().map(|c| Separation {
+                bodies: c.bodies.map(Some),
+                points_in_body: [local(c.bodies[0], c.position), local(c.bodies[1], c.position)],
+                normal: c.normal,
+                required_m: c.depth_m + SELF_COLLISION_CLEARANCE_M,
+                weight: SELF_COLLISION_WEIGHT,
+            }));
+            separations.extend(in_floor.iter().map(|&(body, low)| Separation {
+                bodies: [None, Some(body)],
+                points_in_body: [Vec3::new(low.x, low.y, 0.0), local(body, low)],
+                normal: Vec3::z(),
+                required_m: 0.0,
+                weight: SELF_COLLISION_WEIGHT,
             }));
             solver.set_separations(separations.clone());
             let window = (t > 0).then_some((&previous[..], dt));

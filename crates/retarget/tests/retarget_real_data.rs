@@ -63,3 +63,45 @@ fn every_shared_clip_retargets_within_limits() {
         }
     }
 }
+
+/// Lying on the floor, the human's arm is under the body: the robot's thicker arm, pushed out of
+/// the torso, goes into the floor. The IK lifts the arm out; lifting the whole robot instead threw
+/// the pelvis up at 5 m/s over the clip's first frames and left it 0.12 m above its target.
+#[test]
+fn a_body_lying_down_stays_down_while_its_limbs_are_lifted_out_of_the_floor() {
+    let robot = Robot::from_name("g1").unwrap();
+    let path = understudy_testdata::shared_data().join("mocap/lafan1/CLIP_fallAndGetUp1_subject1_680_800.bvh");
+    let human = read_bvh(&path, BvhOptions::default()).unwrap().motion;
+    let preset = detect_preset(human.skeleton()).unwrap();
+    let dt = human.fps().frame_time_secs();
+    let run = |floor_tolerance_m: f64| {
+        let mut map = RetargetMap::resolve("g1", &robot).unwrap();
+        map.contact.floor_tolerance_m = floor_tolerance_m;
+        let result = retarget(&robot, &map, &preset, &human).unwrap();
+        let root = result.motion.root_pos();
+        let rise = root.windows(2).map(|w| (w[1].z - w[0].z).abs() / dt).fold(0.0, f64::max);
+        (result.report, rise)
+    };
+    let pelvis_error = |r: &understudy_retarget::QualityReport| {
+        r.keypoint_errors.iter().find(|k| k.keypoint == "pelvis").map_or(f64::NAN, |k| k.mean_m)
+    };
+    let default = RetargetMap::resolve("g1", &robot).unwrap().contact.floor_tolerance_m;
+    let (lifted_limbs, limb_rise) = run(default);
+    let (lifted_body, body_rise) = run(f64::INFINITY);
+    eprintln!(
+        "keypoint error {:.3} m, pelvis {:.3} m, pelvis vertical speed ≤ {limb_rise:.2} m/s (whole-body lift only: {:.3} m, {:.3} m, {body_rise:.2} m/s)",
+        lifted_limbs.keypoint_error_mean_m,
+        pelvis_error(&lifted_limbs),
+        lifted_body.keypoint_error_mean_m,
+        pelvis_error(&lifted_body),
+    );
+    assert!(lifted_limbs.penetration_m <= 0.005, "penetration {} m", lifted_limbs.penetration_m);
+    assert!(lifted_limbs.keypoint_error_mean_m <= 0.09, "keypoint error {} m", lifted_limbs.keypoint_error_mean_m);
+    assert!(
+        lifted_limbs.keypoint_error_mean_m + 0.04 <= lifted_body.keypoint_error_mean_m,
+        "{} m against {} m with the whole-body lift alone",
+        lifted_limbs.keypoint_error_mean_m,
+        lifted_body.keypoint_error_mean_m
+    );
+    assert!(limb_rise <= 1.5, "the pelvis moves up or down at {limb_rise} m/s");
+}

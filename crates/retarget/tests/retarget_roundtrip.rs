@@ -35,6 +35,9 @@ proptest! {
         map.ik.min_relative_improvement = 1e-12;
         // Foot locking moves targets on purpose (it is tested on its own); here it is off.
         map.contact.height_m = -1.0;
+        // The random swings can put a foot below the floor, which the IK would rightly lift out
+        // (tested in retarget_real_data); here the whole-body lift alone keeps it above.
+        map.contact.floor_tolerance_m = f64::INFINITY;
         // So is the temporal smoothing, which trades a small lag for calm (tested below, and in
         // tests/ik.rs).
         let smoothing = map.ik.smoothing;

@@ -118,30 +118,38 @@ impl<'r> Kinematics<'r> {
 
     /// [`Self::lowest_collision_point`] of one body's geometry (or of all, with `None`).
     pub fn lowest_collision_point_of(&self, body: Option<usize>) -> f64 {
+        self.collision_low_points()
+            .filter(|(owner, _)| body.is_none_or(|b| b == *owner))
+            .map(|(_, point)| point.z)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The lowest point of each collision geometry (world frame) with the body that carries it
+    /// (index as in [`Robot::body_names`]): exact for spheres and capsules, the bottom of the
+    /// bounding sphere for other shapes.
+    pub fn collision_low_points(&self) -> impl Iterator<Item = (usize, Vec3)> + '_ {
         let model = self.robot.model();
-        let mut lowest = f64::INFINITY;
-        for g in 0..model.ffi().ngeom as usize {
+        (0..model.ffi().ngeom as usize).filter_map(move |g| {
             let owner = model.geom_bodyid()[g] as usize;
             if owner == 0 || (model.geom_contype()[g] == 0 && model.geom_conaffinity()[g] == 0) {
-                continue;
+                return None;
             }
-            if body.is_some_and(|b| b + 1 != owner) {
-                continue;
-            }
-            let center = self.data.geom_xpos()[g];
+            let center = Vec3::from(self.data.geom_xpos()[g]);
             let size = model.geom_size()[g];
-            let z = match model.geom_type()[g] {
-                MjtGeomBase::mjGEOM_SPHERE => center[2] - size[0],
+            let down = Vec3::z();
+            let low = match model.geom_type()[g] {
+                MjtGeomBase::mjGEOM_SPHERE => center - down * size[0],
                 MjtGeomBase::mjGEOM_CAPSULE => {
-                    // Half-length along the geom's local z, whose world direction is xmat's 3rd column.
-                    let axis_z = self.data.geom_xmat()[g][8];
-                    center[2] - size[1] * axis_z.abs() - size[0]
+                    // The end of the segment (the geom's local z, xmat's third column) that is
+                    // lower, then the radius down.
+                    let m = self.data.geom_xmat()[g];
+                    let axis = Vec3::new(m[2], m[5], m[8]);
+                    center - axis * (size[1] * axis.z.signum()) - down * size[0]
                 }
-                _ => center[2] - model.geom_rbound()[g],
+                _ => center - down * model.geom_rbound()[g],
             };
-            lowest = lowest.min(z);
-        }
-        lowest
+            Some((owner - 1, low))
+        })
     }
 
     /// Every interpenetration between two of the robot's own bodies at the current configuration
