@@ -163,8 +163,8 @@ fn retarget_human_example(dir: &Path, robot: &Robot) -> Outcome {
         "  {:<18} retargeted: keypoint error {:.3} m mean, joint margin {:.3} rad, speed ≤ {:.0} % of limits, foot slide {:.3} m/s, {} self-collisions",
         "human_wave_g1.npz",
         q.keypoint_error_mean_m,
-        q.joint_limit_margin_rad,
-        100.0 * q.max_speed_to_limit,
+        q.joints.joint_limit_margin_rad,
+        100.0 * q.joints.max_speed_to_limit,
         q.foot_slide_median_m_per_sec,
         q.self_collisions.len()
     );

@@ -7,6 +7,9 @@ use crate::ReadArgs;
 use crate::failure::{Failure, Outcome};
 use crate::input;
 
+/// Self-colliding body pairs printed (the most frequent first); `--json` has them all.
+const SHOWN_SELF_COLLISIONS: usize = 5;
+
 #[derive(Serialize)]
 struct Report {
     file: String,
@@ -29,6 +32,11 @@ struct Report {
     /// Robot: joints that leave their range, with the number of frames and the worst excess (rad).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     limit_violations: Vec<LimitViolation>,
+    /// Robot: the physical measures of the retargeter's report, taken on the motion alone
+    /// (limits, speed, floor, feet while down, self-collision), so a motion from any tool is
+    /// measured as understudy's own.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    plausibility: Option<understudy_retarget::Plausibility>,
     warnings: Vec<String>,
 }
 
@@ -74,6 +82,7 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
         height_m: None,
         root_height_range_m: None,
         limit_violations: Vec::new(),
+        plausibility: None,
         warnings: loaded.warnings.clone(),
     };
     match &loaded.motion {
@@ -94,6 +103,9 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
             report.root_height_range_m = Some([lo, hi]);
             if let Some(robot) = &input.robot {
                 report.limit_violations = limit_violations(robot, motion);
+                if let Ok(map) = understudy_retarget::RetargetMap::resolve(robot.name(), robot) {
+                    report.plausibility = Some(understudy_retarget::assess(robot, &map, motion));
+                }
             }
         }
     }
@@ -125,8 +137,45 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
             v.joint, v.frames, v.worst_excess_rad
         );
     }
+    if let Some(p) = &report.plausibility {
+        print_plausibility(p);
+    }
     for warning in &report.warnings {
         println!("  warning: {warning}");
     }
     Ok(())
+}
+
+fn print_plausibility(p: &understudy_retarget::Plausibility) {
+    let j = &p.joints;
+    println!(
+        "  limits    margin {:.3} rad ({}), speed up to {:.2} of its limit (p99 {:.1} rad/s), p99 acceleration {:.0} rad/s²",
+        j.joint_limit_margin_rad,
+        j.tightest_joint,
+        j.max_speed_to_limit,
+        j.p99_joint_speed_rad_per_sec,
+        j.p99_joint_acc_rad_per_sec2
+    );
+    println!(
+        "  floor     penetration {:.3} m; feet down {:.0} % of frames, sliding {:.3} m/s (median; p95 {:.3}), floating {:.3} m",
+        p.penetration_m,
+        100.0 * p.foot_contact_fraction,
+        p.foot_slide_median_m_per_sec,
+        p.foot_slide_p95_m_per_sec,
+        p.foot_float_median_m
+    );
+    if p.self_collisions.is_empty() {
+        println!("  self      no self-collision");
+    }
+    let mut pairs: Vec<_> = p.self_collisions.iter().collect();
+    pairs.sort_by_key(|c| std::cmp::Reverse(c.frames));
+    for c in pairs.iter().take(SHOWN_SELF_COLLISIONS) {
+        println!(
+            "  self      {} touches {} in {} frames from frame {} (up to {:.3} m deep)",
+            c.bodies[0], c.bodies[1], c.frames, c.first_frame, c.max_depth_m
+        );
+    }
+    if pairs.len() > SHOWN_SELF_COLLISIONS {
+        println!("  self      … {} more pairs (--json lists them all)", pairs.len() - SHOWN_SELF_COLLISIONS);
+    }
 }

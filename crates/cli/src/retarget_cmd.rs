@@ -123,8 +123,8 @@ pub fn run(args: RetargetArgs<'_>) -> Outcome {
                     q.frames,
                     q.keypoint_error_mean_m,
                     q.keypoint_error_max_m,
-                    q.joint_limit_margin_rad,
-                    q.max_speed_to_limit,
+                    q.joints.joint_limit_margin_rad,
+                    q.joints.max_speed_to_limit,
                     q.foot_slide_median_m_per_sec
                 ),
                 Err(f) => println!("{name:<36} failed: {}", f.message),

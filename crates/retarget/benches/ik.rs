@@ -24,12 +24,7 @@ fn main() {
             kin.set_configuration(&Vec3::new(0.3 * t, 0.0, 0.75), &Quat::from_euler_angles(0.0, 0.0, 0.2 * t), &joints);
             kin.forward();
             (0..bodies)
-                .map(|b| BodyTarget {
-                    body: b,
-                    point_in_body: Vec3::zeros(),
-                    position: Some((kin.body_pos(b), 1.0)),
-                    orientation: Some((kin.body_quat(b), 1.0)),
-                })
+                .map(|b| BodyTarget::at_origin(b, Some((kin.body_pos(b), 1.0)), Some((kin.body_quat(b), 1.0))))
                 .collect()
         })
         .collect();

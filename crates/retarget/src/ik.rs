@@ -36,6 +36,8 @@ const LINE_SEARCH_HALVINGS: usize = 6;
 /// assembly).
 const SEPARATION_GUARD_M: f64 = 0.005;
 
+/// Shorter anchor-to-point distances (metres) count as this long in a direction target.
+const MIN_BONE_M: f64 = 1e-6;
 /// How much of the last frame's velocity the smoothing's prediction carries on (1: constant
 /// velocity). Less than 1, so joints the targets leave free (a wrist's roll between two nearby
 /// keypoints) do not drift on at the speed noise gave them: with 1 such a pose wandered 0.36 rad
@@ -102,12 +104,17 @@ pub struct BodyTarget {
     pub point_in_body: Vec3,
     pub position: Option<(Vec3, f64)>,
     pub orientation: Option<(Quat, f64)>,
+    /// With a body and a point in it, the position target is a direction instead: the point should
+    /// lie from that one along the target vector (world axes). Only the direction counts; the
+    /// vector's length weighs the residual, in metres (a bone's length makes it comparable with a
+    /// position's).
+    pub relative_to: Option<(usize, Vec3)>,
 }
 
 impl BodyTarget {
     /// A target on the body's origin.
     pub fn at_origin(body: usize, position: Option<(Vec3, f64)>, orientation: Option<(Quat, f64)>) -> Self {
-        Self { body, point_in_body: Vec3::zeros(), position, orientation }
+        Self { body, point_in_body: Vec3::zeros(), position, orientation, relative_to: None }
     }
 }
 
@@ -314,7 +321,7 @@ impl<'r> IkSolver<'r> {
                 .map(|t| {
                     let mut c = 0.0;
                     if let Some((p, w)) = t.position {
-                        c += w * (p - self.point(t)).norm_squared();
+                        c += w * (p - self.tracked(t, &p)).norm_squared();
                     }
                     if let Some((q, w)) = t.orientation {
                         c += w * (q * self.kinematics.body_quat(t.body).inverse()).scaled_axis().norm_squared();
@@ -343,7 +350,29 @@ impl<'r> IkSolver<'r> {
                 self.kinematics.point_jacobian_into(t.body, &point, &mut self.jacp);
             }
             if let Some((p, _)) = t.position {
-                let e = p - point;
+                let mut e = p - point;
+                if let Some((parent, point_in_parent)) = t.relative_to {
+                    // A direction: e = p* − |p*| û with u = p_point − p_anchor, whose derivative
+                    // is |p*|/|u| (I − û ûᵀ)(J_point − J_anchor).
+                    let anchor = self.kinematics.body_pos(parent) + self.kinematics.body_quat(parent) * point_in_parent;
+                    let u = point - anchor;
+                    let length = u.norm().max(MIN_BONE_M);
+                    let along = u / length;
+                    e = p - along * p.norm();
+                    let scale = p.norm() / length;
+                    self.kinematics.point_jacobian_into(parent, &anchor, &mut self.jacp_other);
+                    for i in 0..nv {
+                        let d = Vec3::new(
+                            self.jacp[i] - self.jacp_other[i],
+                            self.jacp[nv + i] - self.jacp_other[nv + i],
+                            self.jacp[2 * nv + i] - self.jacp_other[2 * nv + i],
+                        );
+                        let projected = (d - along * along.dot(&d)) * scale;
+                        for k in 0..3 {
+                            self.jacp[k * nv + i] = projected[k];
+                        }
+                    }
+                }
                 for k in 0..3 {
                     accumulate(&mut self.h, &mut self.g, &mut self.nonzero, wp, &self.jacp[k * nv..(k + 1) * nv], e[k]);
                 }
@@ -406,6 +435,19 @@ impl<'r> IkSolver<'r> {
     /// World position of a target's point at the current configuration.
     pub fn point(&self, t: &BodyTarget) -> Vec3 {
         self.kinematics.body_pos(t.body) + self.kinematics.body_quat(t.body) * t.point_in_body
+    }
+
+    /// What a target's position is compared with: its point, or with an anchor the direction
+    /// from the anchor to it, as long as the target.
+    fn tracked(&self, t: &BodyTarget, target: &Vec3) -> Vec3 {
+        let point = self.point(t);
+        match t.relative_to {
+            Some((parent, p)) => {
+                let u = point - (self.kinematics.body_pos(parent) + self.kinematics.body_quat(parent) * p);
+                u / u.norm().max(MIN_BONE_M) * target.norm()
+            }
+            None => point,
+        }
     }
 
     pub fn kinematics(&self) -> &Kinematics<'r> {

@@ -4,6 +4,8 @@
 //!
 //! * [`preset`]: skeleton families as data — which joint of a skeleton is the pelvis, the left
 //!   knee, … — with detection by joint names and a hint when nothing fits;
+//! * [`assess`]: the physical measures of any robot motion (limits, speed, floor, feet, self-
+//!   collision), the same the retargeter reports, for motions from other tools too;
 //! * [`box_qp`]: the dense box-constrained QP each IK iteration solves;
 //! * [`ik`]: damped differential IK over body position and orientation targets, through MuJoCo
 //!   Jacobians, whose joint position limits **and** joint velocity limits are hard bounds of the QP
@@ -15,6 +17,7 @@
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
+pub mod assess;
 pub mod box_qp;
 pub mod contact;
 pub mod ik;
@@ -22,6 +25,7 @@ pub mod map;
 pub mod preset;
 pub mod retarget;
 
+pub use assess::{JointStats, Plausibility, SelfCollision, assess};
 pub use ik::{BodyTarget, IkConfig, IkReport, IkSolver, Separation};
 pub use map::RetargetMap;
 pub use preset::{KEYPOINTS, SkeletonPreset, detect_preset};

@@ -39,6 +39,13 @@ pub struct KeypointConfig {
     pub point_m: [f64; 3],
     /// Position weight per IK stage.
     pub weights: [f64; STAGES],
+    /// Weight per IK stage of the bone from this keypoint's parent ([`KEYPOINT_PARENTS`]) to it:
+    /// the robot's bone pointing along the human's, its residual measured at the robot's bone
+    /// length (default 0: none).
+    /// Position targets alone let the IK trade limb directions for reach where the human's
+    /// proportions differ from the robot's; a bone target keeps the limb pointing the same way.
+    #[serde(default)]
+    pub bone_weights: [f64; STAGES],
     /// Per-body factor on the stature ratio (uniform scaling), default 1.
     #[serde(default = "one")]
     pub scale: f64,
@@ -71,9 +78,18 @@ pub struct FrameConfig {
     /// Keypoints `[from, to]` giving the secondary direction.
     pub secondary: [String; 2],
     pub secondary_axis: Axis,
+    /// Keypoints giving the secondary direction instead on a skeleton where `secondary` lies
+    /// within [`MIN_SECONDARY_ANGLE_DEG`] of the primary axis over most of the clip (a pelvis
+    /// joint level with the hips).
+    #[serde(default)]
+    pub secondary_fallback: Option<[String; 2]>,
     /// Orientation weight per IK stage.
     pub weights: [f64; STAGES],
 }
+
+/// A frame's secondary direction closer than this (degrees, median over the clip) to its
+/// primary axis fixes the rotation about it too poorly; the frame's fallback is used.
+pub const MIN_SECONDARY_ANGLE_DEG: f64 = 20.0;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -93,6 +109,9 @@ pub struct RetargetMap {
     pub contact_points: [ContactPoint; 4],
     /// Per canonical keypoint ([`KEYPOINTS`] order): robot body, point in it, weights.
     pub keypoints: Vec<(usize, Vec3, [f64; STAGES])>,
+    /// Per canonical keypoint, the weight per stage of the bone from its parent (see
+    /// `KeypointConfig::bone_weights`).
+    pub bone_weights: Vec<[f64; STAGES]>,
     /// Per canonical keypoint, its factor on the stature ratio.
     pub scale_factors: Vec<f64>,
     /// [`stature`] of the robot's keypoints.
@@ -113,6 +132,18 @@ pub struct Frame {
     pub weights: [f64; STAGES],
     /// `R_body⁻¹ · R_constructed` on the robot at the zero pose: target `R_body = R_constructed · offset⁻¹`.
     pub offset: Quat,
+    /// The secondary keypoints and offset used where `secondary` is too close to the primary.
+    pub fallback: Option<([usize; 2], Quat)>,
+}
+
+impl Frame {
+    /// This frame with its fallback secondary in place of the secondary (itself without one).
+    pub fn with_fallback(&self) -> Self {
+        match self.fallback {
+            Some((secondary, offset)) => Self { secondary, offset, fallback: None, ..self.clone() },
+            None => self.clone(),
+        }
+    }
 }
 
 /// Parent of each canonical keypoint in the chain used for scaling (`None`: the root).
@@ -194,10 +225,15 @@ impl RetargetMap {
             |name: &str| robot.body_index(name).ok_or_else(|| format!("robot `{}` has no body `{name}`", robot.name()));
         let mut keypoints = vec![None; KEYPOINTS.len()];
         let mut scale_factors = vec![1.0; KEYPOINTS.len()];
+        let mut bone_weights = vec![[0.0; STAGES]; KEYPOINTS.len()];
         for k in &config.keypoints {
             let index = keypoint_index(&k.name)?;
             keypoints[index] = Some((body(&k.body)?, Vec3::from(k.point_m), k.weights));
             scale_factors[index] = k.scale;
+            if k.bone_weights.iter().any(|w| *w > 0.0) && KEYPOINT_PARENTS[index].is_none() {
+                return Err(format!("keypoint `{}` has no parent, so no bone to weigh", k.name));
+            }
+            bone_weights[index] = k.bone_weights;
         }
         let keypoints: Vec<(usize, Vec3, [f64; STAGES])> = keypoints
             .into_iter()
@@ -229,13 +265,23 @@ impl RetargetMap {
                 };
                 let (primary, secondary) = (pick(&f.primary)?, pick(&f.secondary)?);
                 let body = body(&f.body)?;
-                let constructed = construct_frame(
-                    at[primary[1]] - at[primary[0]],
-                    f.primary_axis,
-                    at[secondary[1]] - at[secondary[0]],
-                    f.secondary_axis,
-                )
-                .ok_or_else(|| format!("frame of `{}` is degenerate on the robot", f.body))?;
+                let offset = |secondary: [usize; 2]| -> Result<Quat, String> {
+                    let constructed = construct_frame(
+                        at[primary[1]] - at[primary[0]],
+                        f.primary_axis,
+                        at[secondary[1]] - at[secondary[0]],
+                        f.secondary_axis,
+                    )
+                    .ok_or_else(|| format!("frame of `{}` is degenerate on the robot", f.body))?;
+                    Ok(kin.body_quat(body).inverse() * constructed)
+                };
+                let fallback = match &f.secondary_fallback {
+                    Some(pair) => {
+                        let keys = pick(pair)?;
+                        Some((keys, offset(keys)?))
+                    }
+                    None => None,
+                };
                 Ok(Frame {
                     body,
                     primary,
@@ -243,7 +289,8 @@ impl RetargetMap {
                     secondary,
                     secondary_axis: f.secondary_axis,
                     weights: f.weights,
-                    offset: kin.body_quat(body).inverse() * constructed,
+                    offset: offset(secondary)?,
+                    fallback,
                 })
             })
             .collect::<Result<_, String>>()?;
@@ -253,6 +300,7 @@ impl RetargetMap {
             contact: config.contact,
             contact_points,
             keypoints,
+            bone_weights,
             scale_factors,
             stature_m,
             bone_lengths_m,

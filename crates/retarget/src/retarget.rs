@@ -4,8 +4,9 @@ use serde::{Deserialize, Serialize};
 use understudy_motion::{HumanMotion, MotionError, Quat, RobotMotion, Skeleton, Vec3};
 use understudy_robot::{Kinematics, Robot};
 
+use crate::assess::{FeetDown, JointStats, SelfCollision, add_self_collisions, median, percentile};
 use crate::contact::ContactPoint;
-use crate::map::{KEYPOINT_PARENTS, RetargetMap, STAGES, Scaling, construct_frame, stature};
+use crate::map::{KEYPOINT_PARENTS, MIN_SECONDARY_ANGLE_DEG, RetargetMap, STAGES, Scaling, construct_frame, stature};
 use crate::preset::{KEYPOINTS, PresetError, SkeletonPreset};
 use crate::{BodyTarget, IkSolver, Separation, contact};
 
@@ -18,8 +19,6 @@ const SELF_COLLISION_CLEARANCE_M: f64 = 0.01;
 const SELF_COLLISION_WEIGHT: f64 = 5000.0;
 /// Tracking weights are scaled by this in a separation round after one that made no progress.
 const STUCK_TRACKING_SCALE: f64 = 0.1;
-/// Percentile reported as "p99".
-const HIGH_PERCENTILE: f64 = 0.99;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RetargetError {
@@ -55,15 +54,9 @@ pub struct QualityReport {
     pub human_stature_m: f64,
     pub stature_ratio: f64,
     pub ik_iterations_per_frame: f64,
-    /// Smallest distance of any joint to its range limits over the clip, and which joint.
-    pub joint_limit_margin_rad: f64,
-    pub tightest_joint: String,
-    pub max_joint_speed_rad_per_sec: f64,
-    pub p99_joint_speed_rad_per_sec: f64,
-    /// Largest speed as a fraction of that joint's velocity limit (≤ 1 by construction).
-    pub max_speed_to_limit: f64,
-    pub max_joint_acc_rad_per_sec2: f64,
-    pub p99_joint_acc_rad_per_sec2: f64,
+    /// Joint limits, speed and acceleration.
+    #[serde(flatten)]
+    pub joints: JointStats,
     /// Distance between each robot keypoint and its scaled human target, all keypoints and frames.
     pub keypoint_error_mean_m: f64,
     pub keypoint_error_max_m: f64,
@@ -86,15 +79,6 @@ pub struct QualityReport {
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct SelfCollision {
-    pub bodies: [String; 2],
-    /// The first frame the pair touches in.
-    pub first_frame: usize,
-    pub frames: usize,
-    pub max_depth_m: f64,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct KeypointError {
     pub keypoint: String,
     pub mean_m: f64,
@@ -106,16 +90,16 @@ pub struct Retargeted {
     pub report: QualityReport,
 }
 
-fn percentile(values: &mut [f64], q: f64) -> f64 {
-    if values.is_empty() {
-        return 0.0;
+/// Whether keypoint `keypoint` is `ancestor` or below it in [`KEYPOINT_PARENTS`].
+fn is_at_or_below(keypoint: usize, ancestor: usize) -> bool {
+    let mut at = Some(keypoint);
+    while let Some(k) = at {
+        if k == ancestor {
+            return true;
+        }
+        at = KEYPOINT_PARENTS[k];
     }
-    values.sort_by(f64::total_cmp);
-    values[((values.len() - 1) as f64 * q).round() as usize]
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    percentile(values, 0.5)
+    false
 }
 
 /// Sum of rest-offset lengths from `joint` up to its ancestor `ancestor`; `None` if it is not one.
@@ -211,7 +195,27 @@ pub fn retarget(
     // Two-stage IK per frame, warm-started.
     let mut solver = IkSolver::new(robot, map.ik);
     let mut kin = Kinematics::new(robot);
-    let pelvis_frame = map.frames.iter().find(|f| f.body == map.keypoints[0].0);
+    // Each frame with the secondary direction this skeleton gives it (see `Frame::fallback`).
+    let frames_used: Vec<crate::map::Frame> = map
+        .frames
+        .iter()
+        .map(|f| {
+            let mut angles: Vec<f64> = (0..frames)
+                .filter_map(|t| {
+                    let p = &targets[t * k..(t + 1) * k];
+                    let (a, b) = (p[f.primary[1]] - p[f.primary[0]], p[f.secondary[1]] - p[f.secondary[0]]);
+                    let cos = a.dot(&b) / (a.norm() * b.norm());
+                    cos.is_finite().then(|| cos.abs().min(1.0).acos().to_degrees())
+                })
+                .collect();
+            if f.fallback.is_some() && median(&mut angles) < MIN_SECONDARY_ANGLE_DEG {
+                f.with_fallback()
+            } else {
+                f.clone()
+            }
+        })
+        .collect();
+    let pelvis_frame = frames_used.iter().find(|f| f.body == map.keypoints[0].0);
     let frame_target = |t: usize, f: &crate::map::Frame| -> Option<Quat> {
         let p = &targets[t * k..(t + 1) * k];
         construct_frame(
@@ -234,8 +238,14 @@ pub fn retarget(
     // the whole robot, so it leaves these as they are).
     let mut touching: Vec<Vec<(usize, usize, f64)>> = Vec::with_capacity(frames);
     let mut held = 0usize;
+    // The floor's pushes of the last frame, kept for the next one's IK stages: a limb resting on
+    // the floor (a knee while kneeling) is then held above it from the start, instead of being
+    // tracked into it and pushed out again by whatever moves cheapest (seen: the pelvis, jumping
+    // 5 cm between frames).
+    let mut floor_pushes: Vec<Separation> = Vec::new();
     for t in 0..frames {
         solver.set_history((t >= 2).then(|| (&all_qpos[t - 2][..], &all_qpos[t - 1][..], dt)));
+        solver.set_separations(floor_pushes.clone());
         for stage in 0..STAGES {
             stage_targets.clear();
             for (i, (body, point, weights)) in map.keypoints.iter().enumerate() {
@@ -248,10 +258,37 @@ pub fn retarget(
                 }
                 if weight > 0.0 {
                     let position = Some((targets[t * k + i], weight));
-                    stage_targets.push(BodyTarget { body: *body, point_in_body: *point, position, orientation: None });
+                    stage_targets.push(BodyTarget {
+                        body: *body,
+                        point_in_body: *point,
+                        position,
+                        orientation: None,
+                        relative_to: None,
+                    });
+                }
+                // The bone from the parent keypoint along the human's. A foot locked below it
+                // releases it: the lock decides where that leg goes.
+                let held = lock_strength
+                    .iter()
+                    .filter(|(point, _)| is_at_or_below(point.keypoint, i))
+                    .map(|(_, strength)| strength[t])
+                    .fold(0.0, f64::max);
+                let bone_weight = map.bone_weights[i][stage] * (1.0 - held * 0.5);
+                if let (true, Some(parent)) = (bone_weight > 0.0, KEYPOINT_PARENTS[i]) {
+                    let human_bone = human_kp[t * k + i] - human_kp[t * k + parent];
+                    if let Some(direction) = human_bone.try_normalize(1e-9) {
+                        let (parent_body, parent_point, _) = map.keypoints[parent];
+                        stage_targets.push(BodyTarget {
+                            body: *body,
+                            point_in_body: *point,
+                            position: Some((direction * map.bone_lengths_m[i], bone_weight)),
+                            orientation: None,
+                            relative_to: Some((parent_body, parent_point)),
+                        });
+                    }
                 }
             }
-            for f in &map.frames {
+            for f in &frames_used {
                 if f.weights[stage] > 0.0
                     && let Some(q) = frame_target(t, f)
                 {
@@ -265,7 +302,7 @@ pub fn retarget(
         // floor) and solve the last stage again, until nothing touches (each round adds the
         // contacts it finds). What still touches itself after the last round is kept for the
         // report; what is still in the floor is left to the whole-body lift below.
-        let mut separations = Vec::new();
+        let mut separations = floor_pushes.clone();
         let mut stuck = false;
         for round in 0..=SELF_COLLISION_ROUNDS {
             kin.set_qpos(&qpos);
@@ -273,6 +310,18 @@ pub fn retarget(
             let contacts = kin.self_contacts();
             let in_floor: Vec<(usize, Vec3)> =
                 kin.collision_low_points().filter(|(_, low)| low.z < -map.contact.floor_tolerance_m).collect();
+            if (72..77).contains(&t) && std::env::var("US_TRACE").is_ok() {
+                let names = robot.body_names();
+                eprintln!(
+                    "t {t} round {round} pelvis z {:.3} self {:?} floor {:?}",
+                    qpos[2],
+                    contacts
+                        .iter()
+                        .map(|c| (names[c.bodies[0]].clone(), names[c.bodies[1]].clone(), (c.depth_m * 1000.0).round()))
+                        .collect::<Vec<_>>(),
+                    in_floor.iter().map(|(b, l)| (names[*b].clone(), (l.z * 1000.0).round())).collect::<Vec<_>>()
+                );
+            }
             if contacts.is_empty() && (in_floor.is_empty() || round == SELF_COLLISION_ROUNDS) {
                 touching.push(Vec::new());
                 break;
@@ -322,6 +371,8 @@ pub fn retarget(
             stuck = report.final_cost > report.initial_cost * (1.0 - map.ik.min_relative_improvement);
             iterations += report.iterations;
         }
+        floor_pushes.clear();
+        floor_pushes.extend(separations.iter().filter(|s| s.bodies[0].is_none()));
         solver.set_separations(Vec::new());
         all_qpos.push(qpos.clone());
         previous.copy_from_slice(&qpos);
@@ -375,79 +426,29 @@ fn quality(
 ) -> QualityReport {
     let frames = motion.frames();
     let dt = motion.fps().frame_time_secs();
-    let mut margin = f64::INFINITY;
-    let mut tightest = String::new();
-    for t in 0..frames {
-        for (j, joint) in robot.joints().iter().enumerate() {
-            let q = motion.joint_pos_at(t)[j];
-            let m = -joint.limit_excess(q);
-            if m < margin {
-                margin = m;
-                tightest = joint.name.clone();
-            }
-        }
-    }
-    let mut speeds = Vec::new();
-    let mut accelerations = Vec::new();
-    let mut speed_ratio: f64 = 0.0;
-    for t in 1..frames {
-        for (j, joint) in robot.joints().iter().enumerate() {
-            let v = (motion.joint_pos_at(t)[j] - motion.joint_pos_at(t - 1)[j]) / dt;
-            speeds.push(v.abs());
-            speed_ratio = speed_ratio.max(v.abs() / joint.velocity_limit_rad_per_sec);
-            if t + 1 < frames {
-                let a = (motion.joint_pos_at(t + 1)[j] - 2.0 * motion.joint_pos_at(t)[j]
-                    + motion.joint_pos_at(t - 1)[j])
-                    / (dt * dt);
-                accelerations.push(a.abs());
-            }
-        }
-    }
+    let joints = JointStats::of(robot, motion);
     let k = KEYPOINTS.len();
     let mut kin = Kinematics::new(robot);
     let mut errors = vec![Vec::with_capacity(frames); k];
     let mut penetration: f64 = 0.0;
-    let mut previous_points: Vec<Option<Vec3>> = vec![None; map.contact_points.len()];
-    let (mut contact, mut point_frames) = (0usize, 0usize);
-    let (mut slides, mut floats) = (Vec::new(), Vec::new());
+    let mut points = Vec::with_capacity(frames * k);
+    let mut foot_low = Vec::with_capacity(frames * map.contact_points.len());
     let mut self_collisions: Vec<SelfCollision> = Vec::new();
     for t in 0..frames {
         kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
         kin.forward();
         penetration = penetration.max(-kin.lowest_collision_point());
-        let robot_points: Vec<Vec3> =
-            map.keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p).collect();
-        for (i, at) in robot_points.iter().enumerate() {
+        for (i, (b, p, _)) in map.keypoints.iter().enumerate() {
+            let at = kin.body_pos(*b) + kin.body_quat(*b) * p;
             errors[i].push((at - targets[t * k + i]).norm());
+            points.push(at);
         }
-        for (c, point) in map.contact_points.iter().enumerate() {
-            let position = robot_points[point.keypoint];
-            if let Some(prev) = previous_points[c] {
-                point_frames += 1;
-                if contacts[c][t] && contacts[c][t - 1] {
-                    contact += 1;
-                    slides.push((position - prev).xy().norm() / dt);
-                    floats.push(kin.lowest_collision_point_of(Some(map.keypoints[point.keypoint].0)));
-                }
-            }
-            previous_points[c] = Some(position);
-        }
-        for &(a, b, depth) in &touching[t] {
-            let (first, second) = (&robot.body_names()[a], &robot.body_names()[b]);
-            match self_collisions.iter_mut().find(|c| &c.bodies[0] == first && &c.bodies[1] == second) {
-                Some(c) => {
-                    c.frames += 1;
-                    c.max_depth_m = c.max_depth_m.max(depth);
-                }
-                None => self_collisions.push(SelfCollision {
-                    bodies: [first.clone(), second.clone()],
-                    first_frame: t,
-                    frames: 1,
-                    max_depth_m: depth,
-                }),
-            }
-        }
+        foot_low.extend(
+            map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
+        );
+        add_self_collisions(&mut self_collisions, robot, t, &touching[t]);
     }
+    let feet = FeetDown::measure(map, &points, &foot_low, contacts, dt);
     let all: Vec<f64> = errors.iter().flatten().copied().collect();
     QualityReport {
         preset: preset.family.clone(),
@@ -456,13 +457,7 @@ fn quality(
         human_stature_m,
         stature_ratio,
         ik_iterations_per_frame,
-        joint_limit_margin_rad: margin,
-        tightest_joint: tightest,
-        max_joint_speed_rad_per_sec: speeds.iter().copied().fold(0.0, f64::max),
-        p99_joint_speed_rad_per_sec: percentile(&mut speeds, HIGH_PERCENTILE),
-        max_speed_to_limit: speed_ratio,
-        max_joint_acc_rad_per_sec2: accelerations.iter().copied().fold(0.0, f64::max),
-        p99_joint_acc_rad_per_sec2: percentile(&mut accelerations, HIGH_PERCENTILE),
+        joints,
         keypoint_error_mean_m: all.iter().sum::<f64>() / all.len().max(1) as f64,
         keypoint_error_max_m: all.iter().copied().fold(0.0, f64::max),
         keypoint_errors: errors
@@ -475,10 +470,10 @@ fn quality(
             })
             .collect(),
         penetration_m: penetration.max(0.0),
-        foot_contact_fraction: contact as f64 / point_frames.max(1) as f64,
-        foot_slide_median_m_per_sec: median(&mut slides),
-        foot_slide_p95_m_per_sec: percentile(&mut slides, 0.95),
-        foot_float_median_m: median(&mut floats),
+        foot_contact_fraction: feet.fraction,
+        foot_slide_median_m_per_sec: feet.slide_median_m_per_sec,
+        foot_slide_p95_m_per_sec: feet.slide_p95_m_per_sec,
+        foot_float_median_m: feet.float_median_m,
         self_collisions,
         collision_held_frames: 0,
     }

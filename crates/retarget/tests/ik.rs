@@ -30,12 +30,7 @@ fn fk_targets(robot: &Robot, root: Vec3, quat: Quat, joints: &[f64]) -> Vec<Body
     kin.set_configuration(&root, &quat, joints);
     kin.forward();
     (0..robot.body_names().len())
-        .map(|b| BodyTarget {
-            body: b,
-            point_in_body: Vec3::zeros(),
-            position: Some((kin.body_pos(b), 1.0)),
-            orientation: Some((kin.body_quat(b), 1.0)),
-        })
+        .map(|b| BodyTarget::at_origin(b, Some((kin.body_pos(b), 1.0)), Some((kin.body_quat(b), 1.0))))
         .collect()
 }
 
@@ -129,6 +124,7 @@ fn track_jumping_targets(robot: &Robot, smoothing: f64) {
                     ),
                     1.0,
                 )),
+                relative_to: None,
             })
             .collect();
         solver.solve(&mut qpos, (frame > 0).then_some((&previous[..], dt)), &targets);
@@ -241,4 +237,39 @@ fn smoothing_follows_a_smooth_trajectory_closely() {
     }
     // The smoothing lags where the velocity changes, by a little.
     assert!(worst < 0.02, "tracking error {worst} rad");
+}
+
+/// A direction target turns a bone (here the left thigh, hip to knee) along the given direction,
+/// whatever the vector's length, and leaves the point's position free: the pelvis stays put.
+#[test]
+fn a_direction_target_points_a_bone_and_ignores_its_length() {
+    let robot = g1();
+    let names = robot.body_names();
+    let body = |name: &str| names.iter().position(|n| n == name).unwrap();
+    let (hip, knee, pelvis) = (body("left_hip_pitch_link"), body("left_knee_link"), body("pelvis"));
+    let config = IkConfig { max_iterations: 60, min_relative_improvement: 1e-12, ..IkConfig::default() };
+    let mut solver = IkSolver::new(&robot, config);
+    let root = Vec3::new(0.0, 0.0, 0.75);
+    let start = qpos_of(&robot, root, Quat::identity(), &robot.default_joint_pos());
+    // Forward and a little out: a thigh swung 40° up and 15° aside, reachable by the hip.
+    let direction = Vec3::new(0.64, 0.26, -0.72).normalize();
+    for length in [0.05, 0.3, 2.0] {
+        let mut qpos = start.clone();
+        let targets = [
+            BodyTarget::at_origin(pelvis, Some((root, 100.0)), Some((Quat::identity(), 100.0))),
+            BodyTarget {
+                body: knee,
+                point_in_body: Vec3::zeros(),
+                position: Some((direction * length, 10.0)),
+                orientation: None,
+                relative_to: Some((hip, Vec3::zeros())),
+            },
+        ];
+        solver.solve(&mut qpos, None, &targets);
+        let kin = solver.kinematics();
+        let bone = kin.body_pos(knee) - kin.body_pos(hip);
+        let angle = bone.normalize().dot(&direction).clamp(-1.0, 1.0).acos();
+        assert!(angle < 2e-3, "length {length}: thigh {angle} rad off the direction");
+        assert!((kin.body_pos(pelvis) - root).norm() < 1e-3, "length {length}: the pelvis moved");
+    }
 }

@@ -21,8 +21,8 @@ fn every_shared_clip_retargets_within_limits() {
             r.frames,
             r.fps,
             r.preset,
-            r.joint_limit_margin_rad,
-            r.max_speed_to_limit,
+            r.joints.joint_limit_margin_rad,
+            r.joints.max_speed_to_limit,
             r.keypoint_error_mean_m,
             r.keypoint_error_max_m,
             r.penetration_m,
@@ -33,11 +33,11 @@ fn every_shared_clip_retargets_within_limits() {
             r.collision_held_frames
         );
         assert_eq!(result.motion.frames(), human.frames(), "{name}");
-        assert!(r.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", r.tightest_joint);
+        assert!(r.joints.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", r.joints.tightest_joint);
         assert!(
-            r.max_speed_to_limit <= 1.0 + 1e-6,
+            r.joints.max_speed_to_limit <= 1.0 + 1e-6,
             "{name}: a joint exceeds its velocity limit ({})",
-            r.max_speed_to_limit
+            r.joints.max_speed_to_limit
         );
         assert!(r.penetration_m <= 0.005, "{name}: penetration {} m", r.penetration_m);
         assert!(
@@ -54,19 +54,21 @@ fn every_shared_clip_retargets_within_limits() {
             assert!(r.collision_held_frames * 100 <= r.frames, "{name}: {} frames held", r.collision_held_frames);
             // No joint-speed spikes: without the IK's smoothing the p99 joint acceleration on these
             // clips reached 770–8,880 rad/s² (chatter between the velocity limits); with it,
-            // 170–670.
+            // 100–860, the most on the 120 Hz Xsens boxing clip, whose punches the arms follow
+            // since the bone targets (GMR's method: 845 on the same clip).
             assert!(
-                r.p99_joint_acc_rad_per_sec2 <= 800.0,
+                r.joints.p99_joint_acc_rad_per_sec2 <= 1000.0,
                 "{name}: p99 joint acceleration {} rad/s²",
-                r.p99_joint_acc_rad_per_sec2
+                r.joints.p99_joint_acc_rad_per_sec2
             );
         }
     }
 }
 
 /// Lying on the floor, the human's arm is under the body: the robot's thicker arm, pushed out of
-/// the torso, goes into the floor. The IK lifts the arm out; lifting the whole robot instead threw
-/// the pelvis up at 5 m/s over the clip's first frames and left it 0.12 m above its target.
+/// the torso, goes into the floor; kneeling, its knee does. The IK lifts the limb out (mean
+/// keypoint error 0.058 m, the pelvis at most 1.0 m/s up or down); lifting the whole robot instead
+/// throws the pelvis up and down at 3 m/s and leaves it 0.16 m off its target.
 #[test]
 fn a_body_lying_down_stays_down_while_its_limbs_are_lifted_out_of_the_floor() {
     let robot = Robot::from_name("g1").unwrap();

@@ -49,16 +49,16 @@ fn retarget_within_limits(name: &str) {
     let q = retarget(&robot, &map, &preset, motion).unwrap().report;
     eprintln!(
         "{name}: retarget margin {:.3} speed/limit {:.2} pen {:.4} m slide {:.3} m/s contact {:.2} kp err {:.3} m self {:?}",
-        q.joint_limit_margin_rad,
-        q.max_speed_to_limit,
+        q.joints.joint_limit_margin_rad,
+        q.joints.max_speed_to_limit,
         q.penetration_m,
         q.foot_slide_median_m_per_sec,
         q.foot_contact_fraction,
         q.keypoint_error_mean_m,
         q.self_collisions
     );
-    assert!(q.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", q.tightest_joint);
-    assert!(q.max_speed_to_limit <= 1.0 + 1e-6, "{name}: speed/limit {}", q.max_speed_to_limit);
+    assert!(q.joints.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", q.joints.tightest_joint);
+    assert!(q.joints.max_speed_to_limit <= 1.0 + 1e-6, "{name}: speed/limit {}", q.joints.max_speed_to_limit);
     assert!(q.penetration_m <= 0.005, "{name}: penetration {} m", q.penetration_m);
     assert!(q.foot_slide_median_m_per_sec <= 0.02, "{name}: slide {} m/s", q.foot_slide_median_m_per_sec);
 }

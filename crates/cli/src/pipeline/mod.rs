@@ -702,8 +702,8 @@ fn clip_report(o: &ClipOutcome) -> ClipReport {
         retarget: r.and_then(|r| r.quality.as_ref()).map(|q| RetargetSummary {
             keypoint_error_mean_m: q.keypoint_error_mean_m,
             keypoint_error_max_m: q.keypoint_error_max_m,
-            joint_limit_margin_rad: q.joint_limit_margin_rad,
-            max_speed_to_limit: q.max_speed_to_limit,
+            joint_limit_margin_rad: q.joints.joint_limit_margin_rad,
+            max_speed_to_limit: q.joints.max_speed_to_limit,
             penetration_m: q.penetration_m,
             foot_slide_median_m_per_sec: q.foot_slide_median_m_per_sec,
             self_collision_frames: q.self_collisions.iter().map(|c| c.frames).max().unwrap_or(0),
