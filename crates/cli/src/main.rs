@@ -112,6 +112,12 @@ enum Command {
         /// Skeleton preset TOML, instead of detecting the family by joint names.
         #[arg(long)]
         preset: Option<PathBuf>,
+        /// Start from the robot's default standing pose (under the clip's first root position,
+        /// facing its first heading) and blend into the clip's first frame within half the
+        /// velocity limits, as `understudy stitch` joins clips; blend frames are kept above the
+        /// floor. The quality report covers the retargeted clip.
+        #[arg(long)]
+        blend_in: bool,
         /// Print the quality reports as JSON.
         #[arg(long)]
         json: bool,
@@ -439,13 +445,14 @@ fn main() -> ExitCode {
             view_cmd::run(view_cmd::ViewArgs { files: &files, output: output.as_deref(), spacing, open, read: &read })
         }
         Command::Convert { input, output, to, fps, read } => convert::run(&input, &output, to, fps, &read),
-        Command::Retarget { inputs, output, to, map, preset, json, read } => {
+        Command::Retarget { inputs, output, to, map, preset, blend_in, json, read } => {
             retarget_cmd::run(retarget_cmd::RetargetArgs {
                 inputs: &inputs,
                 output: &output,
                 to,
                 map: map.as_deref(),
                 preset: preset.as_deref(),
+                blend_in,
                 json,
                 read: &read,
             })

@@ -5,8 +5,10 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use understudy_formats::any::AnyMotion;
+use understudy_motion::{Quat, RobotMotion, Vec3};
 use understudy_retarget::{QualityReport, RetargetMap, SkeletonPreset, detect_preset, retarget};
-use understudy_robot::Robot;
+use understudy_robot::{Kinematics, Robot};
+use understudy_stitch::{Clip, StitchOptions, stitch};
 
 use crate::failure::{Failure, Outcome};
 use crate::{OutputFormat, ReadArgs, convert, input};
@@ -20,6 +22,7 @@ pub struct RetargetArgs<'a> {
     pub to: Option<OutputFormat>,
     pub map: Option<&'a str>,
     pub preset: Option<&'a Path>,
+    pub blend_in: bool,
     pub json: bool,
     pub read: &'a ReadArgs,
 }
@@ -167,6 +170,23 @@ fn retarget_one(
     };
     let result =
         retarget(robot, map, preset, human).map_err(|e| Failure::new(format!("{}: {e}", file.display()), e.hint()))?;
+    let motion = if args.blend_in {
+        let blend = blend_in(robot, &result.motion)
+            .map_err(|e| Failure::new(format!("{}: blend-in: {e}", file.display()), "retarget without --blend-in"))?;
+        if blend.touching_frames > 0 {
+            eprintln!(
+                "warning: {}: {} of the {} blend-in frames touch the robot itself (up to {:.0} mm): the blend \
+                 is a joint-space transition, not separated like the clip; a lying or crouched start blends poorly",
+                file.display(),
+                blend.touching_frames,
+                blend.frames,
+                1000.0 * blend.deepest_touch_m
+            );
+        }
+        blend.motion
+    } else {
+        result.motion
+    };
     let output = if single {
         args.output.to_path_buf()
     } else {
@@ -174,9 +194,61 @@ fn retarget_one(
         args.output.join(format!("{stem}.{}", convert::extension_of(format)))
     };
     if format == OutputFormat::Npz {
-        convert::write_mjlab_npz(&output, &result.motion, robot)?;
+        convert::write_mjlab_npz(&output, &motion, robot)?;
     } else {
-        convert::write_robot(&output, format, &result.motion, robot)?;
+        convert::write_robot(&output, format, &motion, robot)?;
     }
     Ok((output, result.report))
+}
+
+/// A clip with a blend-in from standing, and how many of the blend's frames touch the robot itself.
+pub struct BlendIn {
+    pub motion: RobotMotion,
+    /// Frames before the clip's first.
+    pub frames: usize,
+    pub touching_frames: usize,
+    pub deepest_touch_m: f64,
+}
+
+/// `motion` preceded by the robot's default standing pose and a transition into its first frame
+/// (`understudy stitch`'s, within half the velocity limits); a blend frame whose lowest collision
+/// point is below the floor is lifted by that much.
+pub fn blend_in(robot: &Robot, motion: &RobotMotion) -> Result<BlendIn, understudy_stitch::StitchError> {
+    let first = motion.root_quat()[0] * Vec3::x();
+    let facing = Quat::from_axis_angle(&Vec3::z_axis(), first.y.atan2(first.x));
+    let start = motion.root_pos()[0];
+    let standing_height = robot.default_root_pos().z;
+    let standing = RobotMotion::new(
+        motion.fps(),
+        motion.joint_names().clone(),
+        vec![Vec3::new(start.x, start.y, standing_height)],
+        vec![facing],
+        robot.default_joint_pos(),
+    )?;
+    let clips =
+        [Clip { name: "standing".into(), motion: standing }, Clip { name: "clip".into(), motion: motion.clone() }];
+    let (sequence, _) = stitch(robot, &clips, &StitchOptions::default())?;
+    let blended = &sequence.motion;
+    let clip_start = sequence.clips().nth(1).map_or(0, |s| s.start_frame);
+    let mut root_pos = blended.root_pos().to_vec();
+    let mut kin = Kinematics::new(robot);
+    let (mut touching_frames, mut deepest_touch_m) = (0, 0.0_f64);
+    for (t, root) in root_pos.iter_mut().enumerate().take(clip_start) {
+        kin.set_configuration(root, &blended.root_quat()[t], blended.joint_pos_at(t));
+        kin.forward();
+        root.z -= kin.lowest_collision_point().min(0.0);
+        let touches = kin.self_collisions();
+        if !touches.is_empty() {
+            touching_frames += 1;
+            deepest_touch_m = touches.iter().map(|(_, _, depth)| *depth).fold(deepest_touch_m, f64::max);
+        }
+    }
+    let motion = RobotMotion::new(
+        blended.fps(),
+        blended.joint_names().clone(),
+        root_pos,
+        blended.root_quat().to_vec(),
+        blended.joint_pos().to_vec(),
+    )?;
+    Ok(BlendIn { motion, frames: clip_start, touching_frames, deepest_touch_m })
 }

@@ -310,3 +310,51 @@ fn bench_env_reports_env_and_raw_physics_throughput() {
     let bad = fails(&["bench", "env", "--envs", "0"]);
     assert!(bad.contains("--envs") && bad.contains("hint:"), "{bad}");
 }
+
+/// `--blend-in` starts the clip from the default standing pose: the written motion begins there,
+/// reaches the clip's first frame within the velocity limits and above the floor, and then is the
+/// clip exactly. The blend is a joint-space transition: on this walk a hand brushes a hip (7 mm),
+/// which the command warns of.
+#[test]
+fn retarget_blend_in_starts_standing_and_joins_the_clip() {
+    let dir = understudy_testdata::scratch_dir("cli_retarget_blend_in");
+    let clip = understudy_testdata::shared_data().join("mocap/bandai/dataset-1_walk_normal_001.bvh");
+    let (plain, blended) = (dir.join("plain.csv"), dir.join("blended.csv"));
+    ok(&["retarget", s(&clip), "-o", s(&plain)]);
+    let run = understudy(&["retarget", s(&clip), "-o", s(&blended), "--blend-in"]);
+    assert!(run.status.success());
+    let warning = String::from_utf8(run.stderr).unwrap();
+    let robot = understudy_robot::Robot::from_name("g1").unwrap();
+    let fps = understudy_motion::Fps::new(30.0).unwrap();
+    let read =
+        |path: &Path| understudy_formats::robot_csv::read_robot_csv(path, robot.joint_names().clone(), fps).unwrap();
+    let (plain, blended) = (read(&plain), read(&blended));
+    let lead = blended.frames() - plain.frames();
+    assert!(lead >= 3, "a blend of {lead} frames");
+    assert!((blended.root_pos()[0].z - robot.default_root_pos().z).abs() < 1e-6);
+    for (q, d) in blended.joint_pos_at(0).iter().zip(robot.default_joint_pos()) {
+        assert!((q - d).abs() < 1e-6, "first frame is not the default pose");
+    }
+    for t in 0..plain.frames() {
+        for (a, b) in blended.joint_pos_at(lead + t).iter().zip(plain.joint_pos_at(t)) {
+            assert!((a - b).abs() < 1e-6, "frame {t} of the clip changed");
+        }
+    }
+    let mut kin = understudy_robot::Kinematics::new(&robot);
+    for t in 0..=lead {
+        kin.set_configuration(&blended.root_pos()[t], &blended.root_quat()[t], blended.joint_pos_at(t));
+        kin.forward();
+        assert!(kin.lowest_collision_point() > -1e-6, "blend frame {t} is in the floor");
+        let deepest = kin.self_collisions().iter().map(|(_, _, d)| *d).fold(0.0, f64::max);
+        assert!(deepest < 0.02, "blend frame {t} of {lead} is {deepest} m into itself");
+        if deepest > 0.0 {
+            assert!(warning.contains("blend-in frames touch the robot itself"), "no warning: {warning}");
+        }
+        if t > 0 {
+            for (j, joint) in robot.joints().iter().enumerate() {
+                let v = (blended.joint_pos_at(t)[j] - blended.joint_pos_at(t - 1)[j]).abs() * 30.0;
+                assert!(v <= joint.velocity_limit_rad_per_sec + 1e-6, "{} at {v} rad/s in frame {t}", joint.name);
+            }
+        }
+    }
+}
