@@ -9,8 +9,8 @@ IK configuration files ship with neither package), so this follows its published
 2. its scaling: r = 1.75 m / 1.8 m (the BVH height GMR hard-codes), root and other bodies
    p' = s * r * (p - p_root) + s_root * r * p_root with s = 0.9 for legs and torso, 0.75 arms;
 3. rest-pose alignment q' = q * rot_offset. GMR's offsets are hand-written per dataset; here each
-   is derived from the two rest poses (the human's: every BVH rotation zero; the robot's: its
-   zero pose) by turning each body's bone and a body axis across it onto the robot's;
+   is derived from the clip's first frame by turning each body's bone and a body axis across it
+   onto the robot's at its zero pose;
 4. two damped differential-IK stages (mink.solve_ik, daqp, damping 0.5, FrameTask lm_damping 1),
    warm-started from the previous frame, each iterating while the stacked task error falls by
    more than 1e-3, at most 10 extra solves; joint position limits as constraints, no velocity
@@ -127,26 +127,22 @@ def mat_to_quat(m):
 
 
 def rest_offsets(keys, clip, model):
-    """rot_offset per table row, from the two rest poses.
+    """rot_offset per table row, from the clip's first frame against the robot's zero pose.
 
     Each body gets a direction pair on both skeletons: its bone (pelvis and torso: up the spine)
     and a body axis across it (left-right for the trunk, legs and feet, whose bend axis it is;
     forward for the arms, which a T-pose lays along left-right). The rotation taking the human's
-    pair onto the robot's is `align`; at the human's rest pose the target then equals the robot's
-    rest orientation turned back by it: R_h_rest * offset = align^-1 * R_r_rest.
+    pair onto the robot's is `align`; on the first frame the target then equals the robot's zero
+    pose turned back by it: R_h(0) * offset = align^-1 * R_robot.
     """
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     body = lambda name: model.body(name).id  # noqa: E731
     robot = {k: data.xpos[body(b)].copy() for k, b in ROBOT_POINT.items()}
     human = {k: clip["positions"][0, i] for i, k in enumerate(keys)}
-
-    def axes(points, spine_top):
-        up = points[spine_top] - points["pelvis"]
-        left = points["left_hip"] - points["right_hip"]
-        return up, left, np.cross(left, up)
-
-    human_up, human_left, human_forward = axes(human, "chest")
+    human_up = human["chest"] - human["pelvis"]
+    human_left = human["left_hip"] - human["right_hip"]
+    human_forward = np.cross(human_left, human_up)
     robot_up, robot_left, robot_forward = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0])
     offsets = []
     for robot_body, _, rot_key, limb, *_ in TABLE:
@@ -166,9 +162,8 @@ def rest_offsets(keys, clip, model):
             across = (human_forward, robot_forward) if "shoulder" in limb[0] or "elbow" in limb[0] else (human_left, robot_left)
             pair_h, pair_r = (bone_h, across[0]), (bone_r, across[1])
         align = mat_to_quat(frame(*pair_r) @ frame(*pair_h).T)
-        robot_rest = data.xquat[body(robot_body)]
-        human_rest = clip["quats"][0, keys.index(rot_key)]
-        offsets.append(quat_mul(quat_mul(quat_inv(human_rest), quat_inv(align)), robot_rest))
+        human_first = clip["quats"][0, keys.index(rot_key)]
+        offsets.append(quat_mul(quat_mul(quat_inv(human_first), quat_inv(align)), data.xquat[body(robot_body)]))
     return offsets
 
 
@@ -229,84 +224,77 @@ def main():
     qpos[3:7] = first[0][1]
     configuration.update(qpos)
 
-    root_pos, root_rot, dof_pos = [], [], []
-    body_errors = np.zeros((frames, len(TABLE)))
+    def solve(tasks):
+        velocity = mink.solve_ik(configuration, tasks, dt, "daqp", DAMPING, limits)
+        configuration.integrate_inplace(velocity, dt)
+        return error(tasks)
+
+    qpos_per_frame = []
     solves = 0
     start = time.perf_counter()
     for t in range(frames):
-        targets = targets_at(t)
         for tasks in stages:
-            for task, (pos, rot) in zip(tasks, targets):
+            for task, (pos, rot) in zip(tasks, targets_at(t)):
                 task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(rot), pos))
-            current = error(tasks)
-            velocity = mink.solve_ik(configuration, tasks, dt, "daqp", DAMPING, limits)
-            configuration.integrate_inplace(velocity, dt)
+            current, following = error(tasks), solve(tasks)
             solves += 1
-            following = error(tasks)
             extra = 0
             while current - following > MIN_ERROR_DROP and extra < MAX_EXTRA_ITERATIONS:
-                current = following
-                velocity = mink.solve_ik(configuration, tasks, dt, "daqp", DAMPING, limits)
-                configuration.integrate_inplace(velocity, dt)
+                current, following = following, solve(tasks)
                 solves += 1
-                following = error(tasks)
                 extra += 1
-        q = configuration.data.qpos
-        root_pos.append(q[0:3].copy())
-        root_rot.append(np.array([q[4], q[5], q[6], q[3]]))
-        dof_pos.append(q[7:].copy())
-        for i, (pos, _) in enumerate(targets):
-            body_errors[t, i] = np.linalg.norm(configuration.data.xpos[model.body(TABLE[i][0]).id] - pos)
+        qpos_per_frame.append(configuration.data.qpos.copy())
     seconds = time.perf_counter() - start
+    q = np.array(qpos_per_frame)
+    root_pos, root_rot, dof_pos = q[:, 0:3], q[:, [4, 5, 6, 3]], q[:, 7:]
 
     with open(a.output + ".tmp", "wb") as f:
         pickle.dump({
             "fps": int(round(fps)),
-            "root_pos": np.array(root_pos),
-            "root_rot": np.array(root_rot),
-            "dof_pos": np.array(dof_pos),
+            "root_pos": root_pos,
+            "root_rot": root_rot,
+            "dof_pos": dof_pos,
             "local_body_pos": None,
             "link_body_list": None,
         }, f)
     os.replace(a.output + ".tmp", a.output)
     position_rows = [i for i, row in enumerate(TABLE) if row[6][0] > 0]
 
-    def limb_angles(body_positions):
-        """Degrees between each robot limb and the human's, frames x limbs."""
-        out = np.zeros((frames, len(LIMBS)))
-        for j, ((h0, h1), (r0, r1)) in enumerate(LIMBS):
-            human = positions[:, index[h1]] - positions[:, index[h0]]
-            robot = body_positions[:, model.body(r1).id] - body_positions[:, model.body(r0).id]
-            if r1 == "torso_link":  # the torso's direction: its z axis, up the spine
-                robot = torso_up
-            cos = np.sum(human * robot, axis=1) / (np.linalg.norm(human, axis=1) * np.linalg.norm(robot, axis=1))
-            out[:, j] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-        return out
-
     def replay(motion):
-        """Body positions (frames x bodies x 3) and torso up axes of a GMR-pickle motion."""
-        nonlocal torso_up
+        """Body positions (frames x bodies x 3) and the torso's up axis of a GMR-pickle motion."""
         data = mujoco.MjData(model)
         xpos = np.zeros((frames, model.nbody, 3))
         torso_up = np.zeros((frames, 3))
+        torso = model.body("torso_link").id
         for t in range(frames):
             x, y, z, w = motion["root_rot"][t]
             data.qpos[:] = np.concatenate([motion["root_pos"][t], [w, x, y, z], motion["dof_pos"][t]])
             mujoco.mj_kinematics(model, data)
             xpos[t] = data.xpos
-            torso_up[t] = data.xmat[model.body("torso_link").id].reshape(3, 3)[:, 2]
-        return xpos
+            torso_up[t] = data.xmat[torso].reshape(3, 3)[:, 2]
+        return xpos, torso_up
 
-    torso_up = None
-
-    def limb_summary(motion):
-        angles = limb_angles(replay(motion))
+    def limb_summary(xpos, torso_up):
+        """Degrees between each robot limb and the human's (the torso: its z axis, up the spine)."""
+        angles = np.zeros((frames, len(LIMBS)))
+        for j, ((h0, h1), (r0, r1)) in enumerate(LIMBS):
+            human = positions[:, index[h1]] - positions[:, index[h0]]
+            robot = torso_up if r1 == "torso_link" else xpos[:, model.body(r1).id] - xpos[:, model.body(r0).id]
+            cos = np.sum(human * robot, axis=1) / (np.linalg.norm(human, axis=1) * np.linalg.norm(robot, axis=1))
+            angles[:, j] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
         return {
             "limb_angle_mean_deg": float(angles.mean()),
             "limb_angle_p95_deg": float(np.percentile(angles, 95)),
             "per_limb_mean_deg": {f"{h0}-{h1}": float(angles[:, j].mean()) for j, ((h0, h1), _) in enumerate(LIMBS)},
         }
 
+    own = {"root_pos": root_pos, "root_rot": root_rot, "dof_pos": dof_pos}
+    xpos, torso_up = replay(own)
+    body_ids = [model.body(row[0]).id for row in TABLE]
+    body_errors = np.array([
+        [np.linalg.norm(xpos[t, body_ids[i]] - pos) for i, (pos, _) in enumerate(targets_at(t))]
+        for t in range(frames)
+    ])
 
     def summary(errors):
         tracked = errors[:, position_rows]
@@ -321,14 +309,14 @@ def main():
         "frames_per_sec": frames / seconds,
         "solves_per_frame": solves / frames,
         **summary(body_errors),
-        **limb_summary({"root_pos": np.array(root_pos), "root_rot": np.array(root_rot), "dof_pos": np.array(dof_pos)}),
+        **limb_summary(xpos, torso_up),
     }
     if a.evaluate:
         with open(a.evaluate, "rb") as f:
             other = pickle.load(f)
         if len(other["dof_pos"]) != frames:
             raise SystemExit(f"{a.evaluate}: {len(other['dof_pos'])} frames, expected {frames} (write it at the clip's rate)")
-        report["other"] = {"file": a.evaluate, **limb_summary(other)}
+        report["other"] = {"file": a.evaluate, **limb_summary(*replay(other))}
     if a.json:
         print(json.dumps(report, indent=2))
     else:

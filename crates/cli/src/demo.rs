@@ -165,7 +165,7 @@ fn retarget_human_example(dir: &Path, robot: &Robot) -> Outcome {
         q.keypoint_error_mean_m,
         q.joints.joint_limit_margin_rad,
         100.0 * q.joints.max_speed_to_limit,
-        q.foot_slide_median_m_per_sec,
+        q.feet.foot_slide_median_m_per_sec,
         q.self_collisions.len()
     );
     Ok(())

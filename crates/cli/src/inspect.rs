@@ -159,10 +159,10 @@ fn print_plausibility(p: &understudy_retarget::Plausibility) {
     println!(
         "  floor     penetration {:.3} m; feet down {:.0} % of frames, sliding {:.3} m/s (median; p95 {:.3}), floating {:.3} m",
         p.penetration_m,
-        100.0 * p.foot_contact_fraction,
-        p.foot_slide_median_m_per_sec,
-        p.foot_slide_p95_m_per_sec,
-        p.foot_float_median_m
+        100.0 * p.feet.foot_contact_fraction,
+        p.feet.foot_slide_median_m_per_sec,
+        p.feet.foot_slide_p95_m_per_sec,
+        p.feet.foot_float_median_m
     );
     if p.self_collisions.is_empty() {
         println!("  self      no self-collision");

@@ -128,7 +128,7 @@ pub fn run(args: RetargetArgs<'_>) -> Outcome {
                     q.keypoint_error_max_m,
                     q.joints.joint_limit_margin_rad,
                     q.joints.max_speed_to_limit,
-                    q.foot_slide_median_m_per_sec
+                    q.feet.foot_slide_median_m_per_sec
                 ),
                 Err(f) => println!("{name:<36} failed: {}", f.message),
             }

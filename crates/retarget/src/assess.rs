@@ -115,67 +115,72 @@ pub struct Plausibility {
     pub joints: JointStats,
     /// Deepest any collision geometry goes below the floor (z = 0).
     pub penetration_m: f64,
-    /// Share of foot-point frames (heels and toes) found down, and while down: median and p95
-    /// horizontal speed of the point, median height of its foot's lowest collision point.
-    pub foot_contact_fraction: f64,
-    pub foot_slide_median_m_per_sec: f64,
-    pub foot_slide_p95_m_per_sec: f64,
-    pub foot_float_median_m: f64,
+    /// The feet while down, found from the robot's own foot points.
+    #[serde(flatten)]
+    pub feet: FeetDown,
     pub self_collisions: Vec<SelfCollision>,
 }
 
 /// Measures `motion` on `robot`; `map` names the foot points and how a foot is found down.
 pub fn assess(robot: &Robot, map: &RetargetMap, motion: &RobotMotion) -> Plausibility {
-    let frames = motion.frames();
-    let dt = motion.fps().frame_time_secs();
-    let mut kin = Kinematics::new(robot);
-    let k = map.keypoints.len();
-    let mut points = Vec::with_capacity(frames * k);
-    let mut foot_low = Vec::with_capacity(frames * map.contact_points.len());
-    let mut penetration: f64 = 0.0;
     let mut self_collisions = Vec::new();
-    for t in 0..frames {
-        kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
-        kin.forward();
-        penetration = penetration.max(-kin.lowest_collision_point());
-        points.extend(map.keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p));
-        foot_low.extend(
-            map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
-        );
+    let posed = Posed::of(robot, map, motion, |t, kin| {
         add_self_collisions(&mut self_collisions, robot, t, &kin.self_collisions());
-    }
+    });
+    let dt = motion.fps().frame_time_secs();
+    let k = map.keypoints.len();
     let down: Vec<Vec<bool>> =
-        map.contact_points.iter().map(|point| contact::detect(&points, k, *point, dt, &map.contact)).collect();
-    let feet = FeetDown::measure(map, &points, &foot_low, &down, dt);
+        map.contact_points.iter().map(|point| contact::detect(&posed.points, k, *point, dt, &map.contact)).collect();
     Plausibility {
-        frames,
+        frames: motion.frames(),
         fps: motion.fps().get(),
         joints: JointStats::of(robot, motion),
-        penetration_m: penetration.max(0.0),
-        foot_contact_fraction: feet.fraction,
-        foot_slide_median_m_per_sec: feet.slide_median_m_per_sec,
-        foot_slide_p95_m_per_sec: feet.slide_p95_m_per_sec,
-        foot_float_median_m: feet.float_median_m,
+        penetration_m: posed.penetration_m,
+        feet: posed.feet_down(map, &down, dt),
         self_collisions,
     }
 }
 
-/// The feet while down: share of foot-point frames down (with the frame before), and over those
-/// the points' horizontal speed and their feet's lowest collision point.
-pub(crate) struct FeetDown {
-    pub fraction: f64,
-    pub slide_median_m_per_sec: f64,
-    pub slide_p95_m_per_sec: f64,
-    pub float_median_m: f64,
+/// A motion posed frame by frame: the map's keypoints on the robot (frames × keypoints), each
+/// contact point's foot's lowest collision point (frames × contact points), and the deepest any
+/// collision geometry goes below the floor.
+pub(crate) struct Posed {
+    pub points: Vec<Vec3>,
+    pub foot_low: Vec<f64>,
+    pub penetration_m: f64,
 }
 
-impl FeetDown {
-    /// `points`: the map's keypoints on the robot, frames × keypoints; `foot_low`: per frame and
-    /// contact point, its foot's lowest collision point; `down`: per contact point and frame.
-    pub(crate) fn measure(map: &RetargetMap, points: &[Vec3], foot_low: &[f64], down: &[Vec<bool>], dt: f64) -> Self {
+impl Posed {
+    /// Poses every frame of `motion`, calling `each` with the frame and the posed kinematics.
+    pub(crate) fn of(
+        robot: &Robot,
+        map: &RetargetMap,
+        motion: &RobotMotion,
+        mut each: impl FnMut(usize, &mut Kinematics<'_>),
+    ) -> Self {
+        let frames = motion.frames();
+        let mut kin = Kinematics::new(robot);
+        let mut points = Vec::with_capacity(frames * map.keypoints.len());
+        let mut foot_low = Vec::with_capacity(frames * map.contact_points.len());
+        let mut penetration: f64 = 0.0;
+        for t in 0..frames {
+            kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
+            kin.forward();
+            penetration = penetration.max(-kin.lowest_collision_point());
+            points.extend(map.keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p));
+            foot_low.extend(
+                map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
+            );
+            each(t, &mut kin);
+        }
+        Self { points, foot_low, penetration_m: penetration.max(0.0) }
+    }
+
+    /// The feet while down, `down` per contact point and frame.
+    pub(crate) fn feet_down(&self, map: &RetargetMap, down: &[Vec<bool>], dt: f64) -> FeetDown {
         let k = map.keypoints.len();
         let feet = map.contact_points.len();
-        let frames = points.len() / k.max(1);
+        let frames = self.points.len() / k.max(1);
         let (mut down_frames, mut point_frames) = (0usize, 0usize);
         let (mut slides, mut floats) = (Vec::new(), Vec::new());
         for (c, point) in map.contact_points.iter().enumerate() {
@@ -183,19 +188,30 @@ impl FeetDown {
                 point_frames += 1;
                 if down[c][t] && down[c][t - 1] {
                     down_frames += 1;
-                    let step: Vec3 = points[t * k + point.keypoint] - points[(t - 1) * k + point.keypoint];
+                    let step: Vec3 = self.points[t * k + point.keypoint] - self.points[(t - 1) * k + point.keypoint];
                     slides.push(step.xy().norm() / dt);
-                    floats.push(foot_low[t * feet + c]);
+                    floats.push(self.foot_low[t * feet + c]);
                 }
             }
         }
-        Self {
-            fraction: down_frames as f64 / point_frames.max(1) as f64,
-            slide_median_m_per_sec: median(&mut slides),
-            slide_p95_m_per_sec: percentile(&mut slides, 0.95),
-            float_median_m: median(&mut floats),
+        FeetDown {
+            foot_contact_fraction: down_frames as f64 / point_frames.max(1) as f64,
+            foot_slide_median_m_per_sec: median(&mut slides),
+            foot_slide_p95_m_per_sec: percentile(&mut slides, 0.95),
+            foot_float_median_m: median(&mut floats),
         }
     }
+}
+
+/// The feet while down: the share of foot-point frames (heels and toes) down with the frame
+/// before, and over those frames the median and p95 horizontal speed of the point and the median
+/// height of its foot's lowest collision point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeetDown {
+    pub foot_contact_fraction: f64,
+    pub foot_slide_median_m_per_sec: f64,
+    pub foot_slide_p95_m_per_sec: f64,
+    pub foot_float_median_m: f64,
 }
 
 pub(crate) fn percentile(values: &mut [f64], q: f64) -> f64 {

@@ -136,10 +136,15 @@ impl Separation {
     /// Point `i` in world coordinates at the kinematics' configuration.
     fn point(&self, kinematics: &Kinematics<'_>, i: usize) -> Vec3 {
         match self.bodies[i] {
-            Some(body) => kinematics.body_pos(body) + kinematics.body_quat(body) * self.points_in_body[i],
+            Some(body) => world_point(kinematics, body, &self.points_in_body[i]),
             None => self.points_in_body[i],
         }
     }
+}
+
+/// A body-fixed point (in the body's frame) in world coordinates.
+fn world_point(kinematics: &Kinematics<'_>, body: usize, point_in_body: &Vec3) -> Vec3 {
+    kinematics.body_pos(body) + kinematics.body_quat(body) * point_in_body
 }
 
 /// How a solve went.
@@ -354,7 +359,7 @@ impl<'r> IkSolver<'r> {
                 if let Some((parent, point_in_parent)) = t.relative_to {
                     // A direction: e = p* − |p*| û with u = p_point − p_anchor, whose derivative
                     // is |p*|/|u| (I − û ûᵀ)(J_point − J_anchor).
-                    let anchor = self.kinematics.body_pos(parent) + self.kinematics.body_quat(parent) * point_in_parent;
+                    let anchor = world_point(&self.kinematics, parent, &point_in_parent);
                     let u = point - anchor;
                     let length = u.norm().max(MIN_BONE_M);
                     let along = u / length;
@@ -434,7 +439,7 @@ impl<'r> IkSolver<'r> {
 
     /// World position of a target's point at the current configuration.
     pub fn point(&self, t: &BodyTarget) -> Vec3 {
-        self.kinematics.body_pos(t.body) + self.kinematics.body_quat(t.body) * t.point_in_body
+        world_point(&self.kinematics, t.body, &t.point_in_body)
     }
 
     /// What a target's position is compared with: its point, or with an anchor the direction
@@ -443,7 +448,7 @@ impl<'r> IkSolver<'r> {
         let point = self.point(t);
         match t.relative_to {
             Some((parent, p)) => {
-                let u = point - (self.kinematics.body_pos(parent) + self.kinematics.body_quat(parent) * p);
+                let u = point - world_point(&self.kinematics, parent, &p);
                 u / u.norm().max(MIN_BONE_M) * target.norm()
             }
             None => point,

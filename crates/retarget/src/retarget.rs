@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use understudy_motion::{HumanMotion, MotionError, Quat, RobotMotion, Skeleton, Vec3};
 use understudy_robot::{Kinematics, Robot};
 
-use crate::assess::{FeetDown, JointStats, SelfCollision, add_self_collisions, median, percentile};
+use crate::assess::{FeetDown, JointStats, Posed, SelfCollision, add_self_collisions, median, percentile};
 use crate::contact::ContactPoint;
 use crate::map::{KEYPOINT_PARENTS, MIN_SECONDARY_ANGLE_DEG, RetargetMap, STAGES, Scaling, construct_frame, stature};
 use crate::preset::{KEYPOINTS, PresetError, SkeletonPreset};
@@ -17,6 +17,9 @@ const SELF_COLLISION_ROUNDS: usize = 16;
 const SELF_COLLISION_CLEARANCE_M: f64 = 0.01;
 /// Weight of a separation task: above every tracking weight, so avoiding the body wins.
 const SELF_COLLISION_WEIGHT: f64 = 5000.0;
+/// Share of a bone target's weight a fully locked foot below it takes away: all of it let a
+/// kneeling clip's pelvis jump 1.8 m/s as locks began; none of it, feet slid 9 mm/s.
+const LOCKED_BONE_RELEASE: f64 = 0.5;
 /// Tracking weights are scaled by this in a separation round after one that made no progress.
 const STUCK_TRACKING_SCALE: f64 = 0.1;
 
@@ -63,13 +66,9 @@ pub struct QualityReport {
     pub keypoint_errors: Vec<KeypointError>,
     /// Deepest any collision geometry goes below the floor.
     pub penetration_m: f64,
-    /// Share of contact-point frames (heels and toes) in detected contact (see [`crate::contact`]),
-    /// and in contact: median and p95 horizontal speed of the point, median height of its foot's
-    /// lowest collision point.
-    pub foot_contact_fraction: f64,
-    pub foot_slide_median_m_per_sec: f64,
-    pub foot_slide_p95_m_per_sec: f64,
-    pub foot_float_median_m: f64,
+    /// The heels and toes in their detected contacts (see [`crate::contact`]).
+    #[serde(flatten)]
+    pub feet: FeetDown,
     /// Body pairs whose collision geometry interpenetrates, with the number of frames and the
     /// deepest penetration.
     pub self_collisions: Vec<SelfCollision>,
@@ -192,6 +191,11 @@ pub fn retarget(
         })
         .collect();
 
+    // Per keypoint, the contact points at or below it (whose locks release its bone).
+    let locks_below: Vec<Vec<usize>> = (0..k)
+        .map(|i| (0..lock_strength.len()).filter(|&c| is_at_or_below(lock_strength[c].0.keypoint, i)).collect())
+        .collect();
+
     // Two-stage IK per frame, warm-started.
     let mut solver = IkSolver::new(robot, map.ik);
     let mut kin = Kinematics::new(robot);
@@ -267,13 +271,9 @@ pub fn retarget(
                     });
                 }
                 // The bone from the parent keypoint along the human's. A foot locked below it
-                // releases it: the lock decides where that leg goes.
-                let held = lock_strength
-                    .iter()
-                    .filter(|(point, _)| is_at_or_below(point.keypoint, i))
-                    .map(|(_, strength)| strength[t])
-                    .fold(0.0, f64::max);
-                let bone_weight = map.bone_weights[i][stage] * (1.0 - held * 0.5);
+                // releases part of it: the lock decides where that leg goes.
+                let held = locks_below[i].iter().map(|&c| lock_strength[c].1[t]).fold(0.0, f64::max);
+                let bone_weight = map.bone_weights[i][stage] * (1.0 - LOCKED_BONE_RELEASE * held);
                 if let (true, Some(parent)) = (bone_weight > 0.0, KEYPOINT_PARENTS[i]) {
                     let human_bone = human_kp[t * k + i] - human_kp[t * k + parent];
                     if let Some(direction) = human_bone.try_normalize(1e-9) {
@@ -310,18 +310,6 @@ pub fn retarget(
             let contacts = kin.self_contacts();
             let in_floor: Vec<(usize, Vec3)> =
                 kin.collision_low_points().filter(|(_, low)| low.z < -map.contact.floor_tolerance_m).collect();
-            if (72..77).contains(&t) && std::env::var("US_TRACE").is_ok() {
-                let names = robot.body_names();
-                eprintln!(
-                    "t {t} round {round} pelvis z {:.3} self {:?} floor {:?}",
-                    qpos[2],
-                    contacts
-                        .iter()
-                        .map(|c| (names[c.bodies[0]].clone(), names[c.bodies[1]].clone(), (c.depth_m * 1000.0).round()))
-                        .collect::<Vec<_>>(),
-                    in_floor.iter().map(|(b, l)| (names[*b].clone(), (l.z * 1000.0).round())).collect::<Vec<_>>()
-                );
-            }
             if contacts.is_empty() && (in_floor.is_empty() || round == SELF_COLLISION_ROUNDS) {
                 touching.push(Vec::new());
                 break;
@@ -428,27 +416,10 @@ fn quality(
     let dt = motion.fps().frame_time_secs();
     let joints = JointStats::of(robot, motion);
     let k = KEYPOINTS.len();
-    let mut kin = Kinematics::new(robot);
-    let mut errors = vec![Vec::with_capacity(frames); k];
-    let mut penetration: f64 = 0.0;
-    let mut points = Vec::with_capacity(frames * k);
-    let mut foot_low = Vec::with_capacity(frames * map.contact_points.len());
     let mut self_collisions: Vec<SelfCollision> = Vec::new();
-    for t in 0..frames {
-        kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
-        kin.forward();
-        penetration = penetration.max(-kin.lowest_collision_point());
-        for (i, (b, p, _)) in map.keypoints.iter().enumerate() {
-            let at = kin.body_pos(*b) + kin.body_quat(*b) * p;
-            errors[i].push((at - targets[t * k + i]).norm());
-            points.push(at);
-        }
-        foot_low.extend(
-            map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
-        );
-        add_self_collisions(&mut self_collisions, robot, t, &touching[t]);
-    }
-    let feet = FeetDown::measure(map, &points, &foot_low, contacts, dt);
+    let posed = Posed::of(robot, map, motion, |t, _| add_self_collisions(&mut self_collisions, robot, t, &touching[t]));
+    let errors: Vec<Vec<f64>> =
+        (0..k).map(|i| (0..frames).map(|t| (posed.points[t * k + i] - targets[t * k + i]).norm()).collect()).collect();
     let all: Vec<f64> = errors.iter().flatten().copied().collect();
     QualityReport {
         preset: preset.family.clone(),
@@ -469,11 +440,8 @@ fn quality(
                 max_m: e.iter().copied().fold(0.0, f64::max),
             })
             .collect(),
-        penetration_m: penetration.max(0.0),
-        foot_contact_fraction: feet.fraction,
-        foot_slide_median_m_per_sec: feet.slide_median_m_per_sec,
-        foot_slide_p95_m_per_sec: feet.slide_p95_m_per_sec,
-        foot_float_median_m: feet.float_median_m,
+        penetration_m: posed.penetration_m,
+        feet: posed.feet_down(map, contacts, dt),
         self_collisions,
         collision_held_frames: 0,
     }

@@ -26,9 +26,9 @@ fn every_shared_clip_retargets_within_limits() {
             r.keypoint_error_mean_m,
             r.keypoint_error_max_m,
             r.penetration_m,
-            r.foot_contact_fraction,
-            r.foot_slide_median_m_per_sec,
-            r.foot_float_median_m,
+            r.feet.foot_contact_fraction,
+            r.feet.foot_slide_median_m_per_sec,
+            r.feet.foot_float_median_m,
             r.ik_iterations_per_frame,
             r.collision_held_frames
         );
@@ -41,9 +41,9 @@ fn every_shared_clip_retargets_within_limits() {
         );
         assert!(r.penetration_m <= 0.005, "{name}: penetration {} m", r.penetration_m);
         assert!(
-            r.foot_slide_median_m_per_sec <= 0.02,
+            r.feet.foot_slide_median_m_per_sec <= 0.02,
             "{name}: feet slide {} m/s in contact",
-            r.foot_slide_median_m_per_sec
+            r.feet.foot_slide_median_m_per_sec
         );
         let lower = name.to_ascii_lowercase();
         if ["walk", "boxing", "dance"].iter().any(|kind| lower.contains(kind)) {

@@ -136,17 +136,17 @@ impl<'r> Kinematics<'r> {
             }
             let center = Vec3::from(self.data.geom_xpos()[g]);
             let size = model.geom_size()[g];
-            let down = Vec3::z();
+            let up = Vec3::z();
             let low = match model.geom_type()[g] {
-                MjtGeomBase::mjGEOM_SPHERE => center - down * size[0],
+                MjtGeomBase::mjGEOM_SPHERE => center - up * size[0],
                 MjtGeomBase::mjGEOM_CAPSULE => {
                     // The end of the segment (the geom's local z, xmat's third column) that is
                     // lower, then the radius down.
                     let m = self.data.geom_xmat()[g];
                     let axis = Vec3::new(m[2], m[5], m[8]);
-                    center - axis * (size[1] * axis.z.signum()) - down * size[0]
+                    center - axis * (size[1] * axis.z.signum()) - up * size[0]
                 }
-                _ => center - down * model.geom_rbound()[g],
+                _ => center - up * model.geom_rbound()[g],
             };
             Some((owner - 1, low))
         })

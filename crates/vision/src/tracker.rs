@@ -89,8 +89,9 @@ pub struct TrackerOptions {
     /// on the man sits near 0.5 for frames in a row (0.48, 0.43, 0.36), and at 0.5 a thousandth of
     /// a level in the crop decided whether the track held: over four renderings of the Sports2D
     /// input (this crop and a fixed-point one measured and left out, 1920- and 1280-pixel frames)
-    /// × lite and full, he was seen on 217–228 of 230 frames at 0.5, 225–230 at 0.4, 228–230 at 0.3. The body-shape and stays-in-the-crop
-    /// tests still apply, and only a confirmed track gets the lower threshold.
+    /// × lite and full, he was seen on 217–228 of 230 frames at 0.5, 225–230 at 0.4, 228–230 at
+    /// 0.3. The body-shape and stays-in-the-crop tests still apply, and only a confirmed track
+    /// gets the lower threshold.
     pub confirmed_presence_threshold: f32,
     /// Presence a searched crop needs to (re)acquire the person: higher, since the search has no
     /// person detector and scans many crops.

@@ -52,15 +52,15 @@ fn retarget_within_limits(name: &str) {
         q.joints.joint_limit_margin_rad,
         q.joints.max_speed_to_limit,
         q.penetration_m,
-        q.foot_slide_median_m_per_sec,
-        q.foot_contact_fraction,
+        q.feet.foot_slide_median_m_per_sec,
+        q.feet.foot_contact_fraction,
         q.keypoint_error_mean_m,
         q.self_collisions
     );
     assert!(q.joints.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", q.joints.tightest_joint);
     assert!(q.joints.max_speed_to_limit <= 1.0 + 1e-6, "{name}: speed/limit {}", q.joints.max_speed_to_limit);
     assert!(q.penetration_m <= 0.005, "{name}: penetration {} m", q.penetration_m);
-    assert!(q.foot_slide_median_m_per_sec <= 0.02, "{name}: slide {} m/s", q.foot_slide_median_m_per_sec);
+    assert!(q.feet.foot_slide_median_m_per_sec <= 0.02, "{name}: slide {} m/s", q.feet.foot_slide_median_m_per_sec);
 }
 
 #[test]

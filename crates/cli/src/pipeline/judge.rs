@@ -139,10 +139,10 @@ pub fn judge(
                 100.0 * limits.max_self_collision_fraction
             ));
         }
-        if q.foot_slide_median_m_per_sec > limits.max_foot_slide_m_per_sec {
+        if q.feet.foot_slide_median_m_per_sec > limits.max_foot_slide_m_per_sec {
             reasons.push(format!(
                 "planted feet slide {:.2} m/s (at most {} m/s)",
-                q.foot_slide_median_m_per_sec, limits.max_foot_slide_m_per_sec
+                q.feet.foot_slide_median_m_per_sec, limits.max_foot_slide_m_per_sec
             ));
         }
     }

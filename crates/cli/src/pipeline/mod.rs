@@ -705,7 +705,7 @@ fn clip_report(o: &ClipOutcome) -> ClipReport {
             joint_limit_margin_rad: q.joints.joint_limit_margin_rad,
             max_speed_to_limit: q.joints.max_speed_to_limit,
             penetration_m: q.penetration_m,
-            foot_slide_median_m_per_sec: q.foot_slide_median_m_per_sec,
+            foot_slide_median_m_per_sec: q.feet.foot_slide_median_m_per_sec,
             self_collision_frames: q.self_collisions.iter().map(|c| c.frames).max().unwrap_or(0),
         }),
         person_fraction: o.video.as_ref().map(|v| v.person_fraction),
