@@ -6,8 +6,9 @@
 //!   CPU libraries and headers (for `tch`), and ONNX Runtime (to check exported policies). Idempotent: a second run checks the
 //!   stamp and does nothing. `--dev` also makes `.deps/pyenv`, a Python venv with the `mujoco`
 //!   package and the rerun SDK, used only by tests that check our output with independent readers.
-//!   `--pose-models` also makes `.deps/models/pose_landmark_{lite,full,heavy}.onnx` from the npm
-//!   package `@mediapipe/pose` (converted by tf2onnx in a throwaway venv under the cache).
+//!   It also makes `.deps/models/pose_landmark_{lite,full,heavy}.{tflite,onnx}` from the npm
+//!   package `@mediapipe/pose` (converted in process by `understudy-onnx`), and
+//!   `.deps/demo/pose2sim_cam01.mp4`, the demo's video (from the `pose2sim` wheel).
 //! * `test` — setup `--dev`, then the same checks CI runs, cheapest first: fmt, clippy, tests.
 //! * `demo [--view] [-- ARGS]` — setup, build the release CLI (with rerun recordings for
 //!   `--view`) and run `understudy demo`.
@@ -111,12 +112,11 @@ type Result<T> = std::result::Result<T, String>;
 fn main() -> ExitCode {
     let args: Vec<String> = env::args().skip(1).collect();
     let outcome = match args.first().map(String::as_str) {
-        Some("setup") => setup(args.iter().any(|a| a == "--dev"))
-            .and_then(|deps| if args.iter().any(|a| a == "--pose-models") { setup_pose_models(&deps) } else { Ok(()) }),
+        Some("setup") => setup(args.iter().any(|a| a == "--dev")).map(|_| ()),
         Some("test") => test(),
         Some("demo") => demo(args[1..].strip_prefix(&["--".to_owned()]).unwrap_or(&args[1..])),
         _ => {
-            eprintln!("usage: cargo xtask <setup [--dev] [--pose-models] | test | demo [ARGS]>");
+            eprintln!("usage: cargo xtask <setup [--dev] | test | demo [ARGS]>");
             return ExitCode::from(2);
         }
     };
@@ -149,7 +149,6 @@ fn cache_dir() -> PathBuf {
     base.join("understudy")
 }
 
-/// Returns the `.deps` folder, ready.
 /// A tool from Debian's archive, found by running `probe --version`-like `args`: installed with apt
 /// when missing and this runs as root, otherwise the setup says how.
 fn ensure_debian_package(package: &str, probe: &str, args: &[&str]) -> Result<()> {
@@ -169,7 +168,15 @@ fn ensure_debian_package(package: &str, probe: &str, args: &[&str]) -> Result<()
     if present() { Ok(()) } else { Err(format!("{package} was installed but `{probe}` does not run")) }
 }
 
+/// Returns the `.deps` folder, ready: the native libraries, the pose models, the demo's video.
 fn setup(dev: bool) -> Result<PathBuf> {
+    let deps = setup_native(dev)?;
+    setup_pose_models(&deps)?;
+    setup_demo_video(&deps)?;
+    Ok(deps)
+}
+
+fn setup_native(dev: bool) -> Result<PathBuf> {
     // ffprobe checks generated videos; ffmpeg decodes them.
     ensure_debian_package("ffmpeg", "ffprobe", &["-version"])?;
     if dev {
@@ -231,17 +238,14 @@ const POSE_TFLITE: &[(&str, &str)] = &[
     ("full", "e9a5c5cb17f736fafd4c2ec1da3b3d331d6edbe8a0d32395855aeb2cdfd64b9f"),
     ("heavy", "59e42d71bcd44cbdbabc419f0ff76686595fd265419566bd4009ef703ea8e1fe"),
 ];
-/// The converter, in a throwaway venv under the cache (about 600 MB; never a runtime dependency).
-const CONVERTER_PACKAGES: &[&str] = &["tf2onnx==1.17.0", "tensorflow-cpu==2.22.0"];
 
-/// `.deps/models/pose_landmark_{lite,full,heavy}.onnx`: the npm package (hash-checked), its TFLite
-/// models (hash-checked), converted to ONNX by tf2onnx. `understudy extract` checks each model's
-/// inputs and outputs when it loads one.
+/// `.deps/models/pose_landmark_{lite,full,heavy}.{tflite,onnx}`: the npm package (hash-checked),
+/// its TFLite models (hash-checked), converted to ONNX in process by `understudy-onnx` (no
+/// TensorFlow). `understudy extract` checks each model's inputs and outputs when it loads one.
 fn setup_pose_models(deps: &Path) -> Result<()> {
     let models = deps.join("models");
-    let wanted = |size: &str| models.join(format!("pose_landmark_{size}.onnx"));
-    if POSE_TFLITE.iter().all(|(size, _)| wanted(size).is_file()) {
-        eprintln!("setup: pose models are in {}", models.display());
+    let wanted = |size: &str, ext: &str| models.join(format!("pose_landmark_{size}.{ext}"));
+    if POSE_TFLITE.iter().all(|(size, _)| wanted(size, "onnx").is_file() && wanted(size, "tflite").is_file()) {
         return Ok(());
     }
     let cache = cache_dir().join("mediapipe-pose");
@@ -257,15 +261,6 @@ fn setup_pose_models(deps: &Path) -> Result<()> {
         return Err(format!("{} has SHA-256 {actual}, expected {MEDIAPIPE_POSE_SHA256}", tgz.display()));
     }
     run(Command::new("tar").arg("xzf").arg(&tgz).current_dir(&cache))?;
-    let venv = cache.join("converter-venv");
-    let venv_python = venv.join("bin/python");
-    if !venv_python.is_file() {
-        eprintln!("setup: making the model converter's venv {} (tf2onnx, tensorflow-cpu)", venv.display());
-        run(Command::new(python()).args(["-m", "venv"]).arg(&venv))?;
-    }
-    run(Command::new(&venv_python)
-        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
-        .args(CONVERTER_PACKAGES))?;
     fs::create_dir_all(&models).map_err(|e| format!("cannot create {}: {e}", models.display()))?;
     for (size, sha) in POSE_TFLITE {
         let tflite = cache.join(format!("package/pose_landmark_{size}.tflite"));
@@ -273,19 +268,40 @@ fn setup_pose_models(deps: &Path) -> Result<()> {
         if actual != *sha {
             return Err(format!("{} has SHA-256 {actual}, expected {sha}", tflite.display()));
         }
-        let out = wanted(size);
-        let partial = out.with_extension("partial.onnx");
+        let bytes = fs::read(&tflite).map_err(|e| format!("cannot read {}: {e}", tflite.display()))?;
         eprintln!("setup: converting pose_landmark_{size} to ONNX");
-        run(Command::new(&venv_python)
-            .args(["-m", "tf2onnx.convert", "--tflite"])
-            .arg(&tflite)
-            .arg("--output")
-            .arg(&partial)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()))?;
-        fs::rename(&partial, &out).map_err(|e| format!("cannot rename to {}: {e}", out.display()))?;
+        let onnx = understudy_onnx::tflite_to_onnx(&bytes).map_err(|e| format!("{}: {e}", tflite.display()))?;
+        write_atomically(&wanted(size, "tflite"), &mut bytes.as_slice())?;
+        write_atomically(&wanted(size, "onnx"), &mut onnx.as_slice())?;
     }
     eprintln!("setup: pose models are in {}", models.display());
+    Ok(())
+}
+
+/// Pose2Sim 0.10.49 (BSD-3-Clause) ships the videos of its single-person demo; `understudy demo`
+/// extracts the person from camera 1 (1080 × 1920, 60 fps, 1.7 s: a man stepping across a force
+/// plate).
+const POSE2SIM_WHEEL: PinnedWheel = PinnedWheel {
+    requirement: "pose2sim==0.10.49",
+    file_name: "pose2sim-0.10.49-py3-none-any.whl",
+    sha256: "403e0dc4065898ba6a595e72a8970950310979253d60e24c2e00b16b36bf21e1",
+    pip_args: &[],
+};
+const DEMO_VIDEO_IN_WHEEL: &str = "Pose2Sim/Demo_SinglePerson/videos/cam01.mp4";
+const DEMO_VIDEO_LICENSE_IN_WHEEL: &str = "pose2sim-0.10.49.dist-info/licenses/LICENSE";
+
+/// `.deps/demo/pose2sim_cam01.mp4` and its licence, for `understudy demo`'s video task.
+fn setup_demo_video(deps: &Path) -> Result<()> {
+    let dir = deps.join("demo");
+    let video = dir.join("pose2sim_cam01.mp4");
+    if video.is_file() {
+        return Ok(());
+    }
+    let wheel = fetch_wheel(&POSE2SIM_WHEEL)?;
+    fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    extract_file(&wheel, DEMO_VIDEO_LICENSE_IN_WHEEL, &dir.join("pose2sim_LICENSE.txt"))?;
+    extract_file(&wheel, DEMO_VIDEO_IN_WHEEL, &video)?;
+    eprintln!("setup: the demo's video is {}", video.display());
     Ok(())
 }
 

@@ -3,8 +3,9 @@
 //! back and checks it against forward kinematics, writes the robot's MJCF; then it writes the
 //! human clips the project authors (`examples/human/*.toml`) as BVH and runs `understudy
 //! pipeline` on `examples/demo_tasks.toml`: two tasks, five clips (one a tracking glitch the judge
-//! must reject), stitched, trained briefly, evaluated, exported, and the report in
-//! `DIR/report.html`.
+//! must reject), plus a third task from a real video when `cargo xtask setup` has fetched it
+//! (extracted with the lite pose model), stitched, trained briefly, evaluated, exported, and the
+//! report in `DIR/report.html`.
 
 use std::path::Path;
 use std::time::Instant;
@@ -127,7 +128,12 @@ fn pipeline_example(dir: &Path) -> Outcome {
         understudy_formats::bvh::write_bvh(&bvh, &motion)?;
     }
     let tasks = dir.join("tasks.toml");
-    std::fs::write(&tasks, TASKS)
+    let mut text = TASKS.to_owned();
+    match demo_video() {
+        Ok(video) => text.push_str(&video_task(&video)),
+        Err(why) => println!("  (no video task: {why})"),
+    }
+    std::fs::write(&tasks, text)
         .map_err(|e| Failure::new(format!("cannot write {}: {e}", tasks.display()), "choose another -o folder"))?;
     crate::pipeline::run(&crate::pipeline::PipelineArgs {
         tasks: &tasks,
@@ -136,6 +142,28 @@ fn pipeline_example(dir: &Path) -> Outcome {
         overrides: crate::pipeline::Overrides::default(),
         command: format!("understudy pipeline {} -o {}", tasks.display(), dir.display()),
     })
+}
+
+/// The demo's video (Pose2Sim's, fetched by `cargo xtask setup`), when it and the lite pose model
+/// are there.
+fn demo_video() -> Result<std::path::PathBuf, String> {
+    let video = understudy_vision::model::deps_dir()
+        .map(|d| d.join("demo/pose2sim_cam01.mp4"))
+        .filter(|p| p.is_file())
+        .ok_or("the demo's video is missing; `cargo xtask setup` fetches it into .deps/demo")?;
+    understudy_vision::model::resolve_model("lite").map_err(|e| format!("{e}; `cargo xtask setup` makes it"))?;
+    Ok(video)
+}
+
+/// A third task from a real video: extracted with the lite model, then like the others.
+fn video_task(video: &Path) -> String {
+    let path = video.display().to_string().replace('\\', "\\\\").replace('"', "\\\"");
+    format!(
+        "\n# Added by `understudy demo`: a task from a real video (Pose2Sim's demo, BSD-3-Clause), extracted\n\
+         # with the lite pose model.\n\
+         [extract]\nmodel = \"lite\"\n\n\
+         [[task]]\nname = \"step\"\nprompt = \"a person steps across a force plate\"\nvideos = [\"{path}\"]\n"
+    )
 }
 
 /// The authored human wave: BVH out and back in, retargeted, written as an mjlab npz.

@@ -25,7 +25,7 @@ pub struct ExtractArgs {
     /// Output motion: .bvh (Blender, the retargeter) or .umotion (keeps landmark confidences).
     #[arg(short, long)]
     output: PathBuf,
-    /// Pose model: lite, full, heavy (from `cargo xtask setup --pose-models`) or an .onnx path.
+    /// Pose model: lite, full, heavy (from `cargo xtask setup`), or the path of an .onnx or MediaPipe .tflite file.
     #[arg(long, default_value = "full")]
     model: String,
     /// Output frame rate (frames are decoded at this rate or the video's, whichever is lower).

@@ -213,8 +213,9 @@ fn the_demo_writes_every_format() {
     assert_eq!(variations.len(), 3, "{prompts}");
     assert!(variations.iter().all(|v| v.contains("A person waves with the right hand.")));
     assert!(variations[0] != variations[1] && variations[1] != variations[2]);
-    // The pipeline on the authored human clips: the glitch is rejected, each task trained.
-    for task in ["wave", "squat"] {
+    // The pipeline on the authored human clips and on the setup's video: the glitch is rejected,
+    // each task trained.
+    for task in ["wave", "squat", "step"] {
         for file in ["sequence.npz", "policy.onnx", "eval.json"] {
             assert!(dir.join("tasks").join(task).join(file).is_file(), "{task}/{file} missing\n{text}");
         }
@@ -225,6 +226,9 @@ fn the_demo_writes_every_format() {
     let batch = std::fs::read_to_string(dir.join("batch.csv")).unwrap();
     assert!(batch.contains("wave,a person waves with the right hand,3,2,0.667,"), "{batch}");
     assert!(batch.contains("squat,a person does a bodyweight squat,2,2,1.000,"), "{batch}");
+    // The video task: Pose2Sim's camera 1, the person on every frame, kept by the judge.
+    assert!(text.contains("[step] extract pose2sim_cam01       person on 100 % of frames"), "{text}");
+    assert!(batch.contains("step,a person steps across a force plate,1,1,1.000,"), "{batch}");
     let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&dir.join("wave.npz")), "--json"])).unwrap();
     assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
 

@@ -13,17 +13,15 @@
 
 use std::path::Path;
 
-use onnx_protobuf::tensor_proto::DataType;
-use onnx_protobuf::tensor_shape_proto::{Dimension, dimension};
-use onnx_protobuf::type_proto::{self, Value};
-use onnx_protobuf::{
-    AttributeProto, GraphProto, Message, ModelProto, NodeProto, OperatorSetIdProto, StringStringEntryProto,
-    TensorProto, TensorShapeProto, TypeProto, ValueInfoProto, attribute_proto::AttributeType,
+use understudy_onnx::graph::{
+    float_attribute, float_tensor, int_attribute, int64_tensor, model_bytes, node, value_info,
 };
+use understudy_onnx::onnx_protobuf::GraphProto;
+use understudy_onnx::onnx_protobuf::tensor_proto::DataType;
 
 use crate::{LearnError, MlpWeights};
 
-pub const OPSET: i64 = 17;
+pub use understudy_onnx::graph::OPSET;
 
 /// Per-time-step data baked into the graph: `frames` rows of shape `row_shape`, row-major.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,74 +46,6 @@ pub struct PolicyGraph {
     pub normalizer: Option<(Vec<f32>, Vec<f32>)>,
     pub tables: Vec<TimeTable>,
     pub metadata: Vec<(String, String)>,
-}
-
-fn float_tensor(name: &str, dims: &[usize], data: &[f32]) -> TensorProto {
-    let mut t = TensorProto::new();
-    t.name = name.into();
-    t.dims = dims.iter().map(|&d| d as i64).collect();
-    t.data_type = DataType::FLOAT as i32;
-    t.raw_data = data.iter().flat_map(|v| v.to_le_bytes()).collect();
-    t
-}
-
-fn int64_tensor(name: &str, data: &[i64]) -> TensorProto {
-    let mut t = TensorProto::new();
-    t.name = name.into();
-    t.dims = vec![data.len() as i64];
-    t.data_type = DataType::INT64 as i32;
-    t.raw_data = data.iter().flat_map(|v| v.to_le_bytes()).collect();
-    t
-}
-
-fn value_info(name: &str, elem: DataType, dims: &[Option<usize>]) -> ValueInfoProto {
-    let mut shape = TensorShapeProto::new();
-    shape.dim = dims
-        .iter()
-        .map(|d| {
-            let mut dim = Dimension::new();
-            dim.value = Some(match d {
-                Some(n) => dimension::Value::DimValue(*n as i64),
-                None => dimension::Value::DimParam("batch".into()),
-            });
-            dim
-        })
-        .collect();
-    let mut tensor = type_proto::Tensor::new();
-    tensor.elem_type = elem as i32;
-    tensor.shape = Some(shape).into();
-    let mut ty = TypeProto::new();
-    ty.value = Some(Value::TensorType(tensor));
-    let mut info = ValueInfoProto::new();
-    info.name = name.into();
-    info.type_ = Some(ty).into();
-    info
-}
-
-fn node(op: &str, inputs: &[&str], output: &str, attributes: Vec<AttributeProto>) -> NodeProto {
-    let mut n = NodeProto::new();
-    n.op_type = op.into();
-    n.name = format!("{op}_{output}");
-    n.input = inputs.iter().map(|s| (*s).to_owned()).collect();
-    n.output = vec![output.to_owned()];
-    n.attribute = attributes;
-    n
-}
-
-fn int_attribute(name: &str, value: i64) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::INT.into();
-    a.i = value;
-    a
-}
-
-fn float_attribute(name: &str, value: f32) -> AttributeProto {
-    let mut a = AttributeProto::new();
-    a.name = name.into();
-    a.type_ = AttributeType::FLOAT.into();
-    a.f = value;
-    a
 }
 
 impl PolicyGraph {
@@ -189,25 +119,7 @@ impl PolicyGraph {
             }
         }
 
-        let mut model = ModelProto::new();
-        model.ir_version = 8;
-        model.producer_name = "understudy".into();
-        model.producer_version = env!("CARGO_PKG_VERSION").into();
-        let mut opset = OperatorSetIdProto::new();
-        opset.version = OPSET;
-        model.opset_import.push(opset);
-        model.metadata_props = self
-            .metadata
-            .iter()
-            .map(|(k, v)| {
-                let mut e = StringStringEntryProto::new();
-                e.key = k.clone();
-                e.value = v.clone();
-                e
-            })
-            .collect();
-        model.graph = Some(graph).into();
-        model.write_to_bytes().map_err(|e| LearnError::Backend(format!("cannot serialize the ONNX model: {e}")))
+        model_bytes(graph, "understudy", &self.metadata).map_err(LearnError::Backend)
     }
 
     /// Writes the model through a temporary file and a rename.

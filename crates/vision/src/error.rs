@@ -47,13 +47,13 @@ impl VisionError {
                 "run `cargo xtask setup`, or point ORT_DYLIB_PATH at libonnxruntime.so (ONNX Runtime 1.2x)".into()
             }
             Self::ModelLoad { .. } | Self::WrongModel { .. } => {
-                "expected a pose_landmark_{lite,full,heavy}.onnx converted from MediaPipe Pose (input [1,256,256,3], \
-                 outputs Identity [1,195], Identity_1 [1,1], Identity_4 [1,117]); `cargo xtask setup --pose-models` \
-                 makes them"
+                "expected MediaPipe Pose's pose_landmark_{lite,full,heavy}.tflite or its ONNX conversion (input \
+                 [1,256,256,3], outputs Identity [1,195], Identity_1 [1,1], Identity_4 [1,117]); `cargo xtask setup` \
+                 makes them in .deps/models"
                     .into()
             }
             Self::ModelMissing { .. } => {
-                "run `cargo xtask setup --pose-models`, or pass --model with the path of an .onnx file".into()
+                "run `cargo xtask setup`, or pass --model with the path of an .onnx or .tflite file".into()
             }
             Self::Inference { .. } => "the model file may be damaged; convert it again".into(),
             Self::NoPerson { .. } | Self::TooFewFrames { .. } => {

@@ -4,6 +4,9 @@
 //! (39 landmarks × x, y, z, visibility, presence in crop pixels; the last two are logits),
 //! `Identity_1` [1, 1] (pose presence) and `Identity_4` [1, 117] (39 × 3 world landmarks in metres,
 //! hip-centred, y down, in the crop's axes). The contract is checked when the file is loaded.
+//!
+//! The model file is an `.onnx`, or MediaPipe's own `.tflite` (from the npm package
+//! `@mediapipe/pose`), converted in memory by `understudy_onnx` when it is loaded.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -26,7 +29,7 @@ const LANDMARKS_OUT: (&str, usize) = ("Identity", LANDMARKS * 5);
 const PRESENCE_OUT: (&str, usize) = ("Identity_1", 1);
 const WORLD_OUT: (&str, usize) = ("Identity_4", LANDMARKS * 3);
 
-/// The three sizes MediaPipe ships; the file names `cargo xtask setup --pose-models` writes.
+/// The three sizes MediaPipe ships; the file names `cargo xtask setup` writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ModelSize {
@@ -58,7 +61,8 @@ pub fn models_dir() -> Option<PathBuf> {
     std::env::var_os("UNDERSTUDY_MODELS_DIR").map(PathBuf::from).or_else(|| deps_dir().map(|d| d.join("models")))
 }
 
-fn deps_dir() -> Option<PathBuf> {
+/// The setup's folder (`.deps`): `UNDERSTUDY_DEPS_DIR` at run time, else the one the build saw.
+pub fn deps_dir() -> Option<PathBuf> {
     std::env::var_os("UNDERSTUDY_DEPS_DIR")
         .map(PathBuf::from)
         .or_else(|| option_env!("UNDERSTUDY_DEPS_DIR").map(PathBuf::from))
@@ -137,7 +141,14 @@ impl PoseModel {
         let mut builder = Session::builder().map_err(load)?;
         builder = builder.with_optimization_level(GraphOptimizationLevel::Level3).map_err(load)?;
         builder = builder.with_intra_threads(threads).map_err(load)?;
-        let session = builder.commit_from_file(path).map_err(load)?;
+        let bytes = std::fs::read(path).map_err(|e| VisionError::io(path, e))?;
+        let session = if understudy_onnx::tflite::is_tflite(&bytes) {
+            let onnx = understudy_onnx::tflite_to_onnx(&bytes)
+                .map_err(|e| VisionError::ModelLoad { path: path.to_path_buf(), detail: e.to_string() })?;
+            builder.commit_from_memory(&onnx).map_err(load)?
+        } else {
+            builder.commit_from_memory(&bytes).map_err(load)?
+        };
         check_contract(path, &session)?;
         Ok(Self { path: path.to_path_buf(), session, threads })
     }

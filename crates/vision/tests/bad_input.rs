@@ -115,3 +115,20 @@ fn a_model_with_other_inputs_and_outputs_is_refused_at_load() {
     };
     assert!(matches!(e, VisionError::ModelLoad { .. }), "{e}");
 }
+
+#[test]
+fn a_damaged_tflite_model_is_refused_with_the_byte_it_broke_at() {
+    let deps = understudy_vision::model::deps_dir().expect("the setup's folder");
+    let whole = std::fs::read(deps.join("models/pose_landmark_lite.tflite")).expect("run `cargo xtask setup`");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("pose_landmark_lite.tflite");
+    std::fs::write(&path, &whole[..200_000]).unwrap();
+    let e = match PoseModel::load(&path, 1) {
+        Ok(_) => panic!("a truncated TFLite file loaded"),
+        Err(e) => e,
+    };
+    assert!(matches!(e, VisionError::ModelLoad { .. }), "{e}");
+    let text = e.to_string();
+    assert!(text.contains("pose_landmark_lite.tflite") && text.contains("past the end"), "{text}");
+    assert!(e.hint().contains(".tflite"), "{}", e.hint());
+}

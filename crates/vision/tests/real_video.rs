@@ -76,6 +76,28 @@ fn pose2sim_single_person_is_found_throughout_and_its_legs_hold_their_length() {
 }
 
 #[test]
+fn mediapipes_tflite_file_loads_as_is_and_extracts_what_its_onnx_conversion_does() {
+    // The npm package's own file, converted in memory when it loads; the shared model is tf2onnx's.
+    let deps = understudy_vision::model::deps_dir().expect("the setup's folder");
+    let tflite = deps.join("models/pose_landmark_lite.tflite");
+    let clip = video("pose2sim_singleperson_cam01.mp4");
+    let run = |path: &std::path::Path| {
+        let mut model = PoseModel::load(path, 0).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        extract(&clip, &mut model, &ExtractOptions::default(), &mut |_, _| {}).unwrap()
+    };
+    let (ours, theirs) = (run(&tflite), run(&lite_model()));
+    assert_eq!(ours.inferences, theirs.inferences);
+    for (a, b) in ours.detections.iter().zip(&theirs.detections) {
+        let (Some(a), Some(b)) = (a, b) else {
+            assert_eq!(a.is_some(), b.is_some());
+            continue;
+        };
+        assert_eq!(a.world, b.world, "frame {}", a.frame);
+        assert_eq!(a.image, b.image, "frame {}", a.frame);
+    }
+}
+
+#[test]
 fn pose2sim_extraction_retargets_to_the_g1_within_the_quality_limits() {
     retarget_within_limits("pose2sim_singleperson_cam01.mp4");
 }
