@@ -65,6 +65,8 @@ const CURVE_COLUMNS: &[&str] = &[
     "env_secs",
     "policy_secs",
     "update_secs",
+    "learning_rate_mean",
+    "learning_rate_max",
 ];
 
 fn curve_row(s: &IterationStats, wall_secs: f64, steps: usize) -> String {
@@ -91,6 +93,8 @@ fn curve_row(s: &IterationStats, wall_secs: f64, steps: usize) -> String {
         format!("{:.4}", s.env_time.as_secs_f64()),
         format!("{:.4}", s.policy_time.as_secs_f64()),
         format!("{:.4}", s.update_time.as_secs_f64()),
+        format!("{:.3e}", s.learning_rate_mean),
+        format!("{:.3e}", s.learning_rate_max),
     ]
     .join(",")
 }
@@ -124,7 +128,11 @@ fn curves_until(path: &Path, iteration: u64) -> (Vec<String>, f64) {
         .lines()
         .skip(1)
         .filter(|line| line.split(',').next().and_then(|i| i.parse::<u64>().ok()).is_some_and(|i| i <= iteration))
-        .map(str::to_owned)
+        .map(|line| {
+            // Rows of runs from before a column was added get it empty.
+            let missing = CURVE_COLUMNS.len().saturating_sub(line.split(',').count());
+            format!("{line}{}", ",".repeat(missing))
+        })
         .collect();
     let wall = rows.last().and_then(|r| r.split(',').nth(2)).and_then(|w| w.parse().ok()).unwrap_or(0.0);
     (rows, wall)
@@ -252,7 +260,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         let metric = |name: &str| stats.metric(name).unwrap_or(f64::NAN);
         eprintln!(
             "iter {:>5}{}  reward/step {:.4}  episode {:>4.0} steps, {:>3.0} % failed  body err {:.3} m  joint err {:.3} rad  \
-             lr {:.1e}  std {:.2}  {:>6.0} steps/s  eta {}",
+             lr {:.1e} (≤ {:.1e})  std {:.2}  {:>6.0} steps/s  eta {}",
             stats.iteration,
             if target == u64::MAX { String::new() } else { format!("/{target}") },
             stats.mean_step_reward,
@@ -261,6 +269,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
             metric("body_pos_error_m"),
             metric("joint_pos_error_rad"),
             stats.learning_rate,
+            stats.learning_rate_max,
             stats.mean_action_std,
             stats.steps_per_sec(steps_per_iteration),
             eta(remaining)

@@ -47,7 +47,12 @@ pub struct IterationStats {
     pub entropy: f64,
     pub kl: f64,
     pub grad_norm: f64,
+    /// The rate at the end of the iteration (the adaptive schedule's state).
     pub learning_rate: f64,
+    /// The mean and the largest rate over the iteration's minibatch steps: the adaptive schedule
+    /// moves the rate after every minibatch, so the end value alone can hide what the steps used.
+    pub learning_rate_mean: f64,
+    pub learning_rate_max: f64,
     pub mean_action_std: f64,
     /// Wall time stepping the environment.
     pub env_time: Duration,
@@ -278,6 +283,7 @@ impl<B: ActorCritic> Trainer<B> {
         let mut sums = [0.0f64; 5];
         let mut split = UpdateTimes::default();
         let mut count = 0usize;
+        let (mut lr_sum, mut lr_max) = (0.0f64, 0.0f64);
         let da = env.actor_dim();
         for _ in 0..config.epochs {
             order.shuffle(&mut rng);
@@ -304,6 +310,8 @@ impl<B: ActorCritic> Trainer<B> {
                     returns: &batch_returns,
                 };
                 let stats = self.backend.ppo_step(&batch, &config, &mut self.state.lr);
+                lr_sum += self.state.lr.lr;
+                lr_max = lr_max.max(self.state.lr.lr);
                 for (s, v) in
                     sums.iter_mut().zip([stats.surrogate, stats.value_loss, stats.entropy, stats.kl, stats.grad_norm])
                 {
@@ -340,6 +348,8 @@ impl<B: ActorCritic> Trainer<B> {
             kl: sums[3] / k,
             grad_norm: sums[4] / k,
             learning_rate: self.state.lr.lr,
+            learning_rate_mean: lr_sum / k,
+            learning_rate_max: lr_max,
             mean_action_std: std.iter().map(|&s| f64::from(s)).sum::<f64>() / std.len().max(1) as f64,
             env_time,
             policy_time,

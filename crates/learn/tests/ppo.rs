@@ -48,6 +48,12 @@ fn ppo_solves_point_reach_within_50_updates() {
     assert!(after > 0.85, "PPO should steer to the goal within 50 updates: return {after:.3} (straight there ≈ 1.0)");
     assert_eq!(last.samples, 50 * 256 * 16);
     assert!(last.kl.is_finite() && last.learning_rate > 0.0);
+    // The minibatch steps' rates: their mean lies between the schedule's bounds and their largest.
+    assert!(last.learning_rate_max >= last.learning_rate, "{last:?}");
+    assert!(
+        (understudy_learn::AdaptiveLr::MIN..=last.learning_rate_max).contains(&last.learning_rate_mean),
+        "{last:?}"
+    );
 }
 
 #[test]
