@@ -72,6 +72,15 @@ mod op {
     }
 }
 
+/// Fused activations (`ActivationFunctionType` in the TFLite schema).
+mod activation {
+    pub const NONE: i8 = 0;
+    pub const RELU: i8 = 1;
+    pub const RELU_N1_TO_1: i8 = 2;
+    pub const RELU6: i8 = 3;
+    pub const TANH: i8 = 4;
+}
+
 /// A tensor of the TFLite graph as the ONNX graph has it.
 #[derive(Debug, Clone)]
 enum Value {
@@ -326,18 +335,18 @@ impl Converter<'_> {
         activation: i8,
     ) -> Result<(), ConvertError> {
         let name = format!("tensor_{out}");
-        let raw = if activation == 0 { name.clone() } else { format!("{name}_linear") };
+        let raw = if activation == activation::NONE { name.clone() } else { format!("{name}_linear") };
         self.graph.node.push(node(op_type, inputs, &raw, attributes));
         match activation {
-            0 => {}
-            1 => self.graph.node.push(node("Relu", &[&raw], &name, vec![])),
-            2 | 3 => {
-                let (lo, hi) = if activation == 3 { (0.0, 6.0) } else { (-1.0, 1.0) };
+            activation::NONE => {}
+            activation::RELU => self.graph.node.push(node("Relu", &[&raw], &name, vec![])),
+            activation::RELU_N1_TO_1 | activation::RELU6 => {
+                let (lo, hi) = if activation == activation::RELU6 { (0.0, 6.0) } else { (-1.0, 1.0) };
                 let lo_name = self.initializer(&format!("{name}_min"), &[], &[lo]);
                 let hi_name = self.initializer(&format!("{name}_max"), &[], &[hi]);
                 self.graph.node.push(node("Clip", &[&raw, &lo_name, &hi_name], &name, vec![]));
             }
-            4 => self.graph.node.push(node("Tanh", &[&raw], &name, vec![])),
+            activation::TANH => self.graph.node.push(node("Tanh", &[&raw], &name, vec![])),
             other => return Err(self.invalid(format!("a fused activation {other} the converter does not know"))),
         }
         self.values.insert(out, Value::Dynamic { name, shape, nchw });
@@ -365,7 +374,7 @@ impl Converter<'_> {
             op::LOGISTIC => {
                 let (x, _, nchw) = self.dynamic(self.input_at(operator, 0)?)?;
                 let out = self.output_shape(operator)?;
-                self.emit("Sigmoid", &[&x], vec![], out, nchw, 0)
+                self.emit("Sigmoid", &[&x], vec![], out, nchw, activation::NONE)
             }
             op::CUSTOM => {
                 let custom = self.model.operator_codes.get(operator.opcode).map_or("", |c| c.custom.as_str());
@@ -534,7 +543,7 @@ impl Converter<'_> {
             })
             .ok_or_else(|| self.invalid("adds two constants"))?;
         let (a, b) = (self.operand(a, nchw, 0)?, self.operand(b, nchw, 1)?);
-        let activation = self.options(operator).map_or(Ok(0), |o| o.i8(0, 0))?;
+        let activation = self.options(operator).map_or(Ok(activation::NONE), |o| o.i8(0, activation::NONE))?;
         let out = self.output_shape(operator)?;
         self.emit("Add", &[&a, &b], vec![], out, nchw, activation)
     }
@@ -551,7 +560,7 @@ impl Converter<'_> {
         pads.extend(axes.iter().map(|&a| p[2 * a + 1]));
         let pads = self.int64s(&format!("tensor_{}_pads", operator.outputs[0]), &pads);
         let out = self.output_shape(operator)?;
-        self.emit("Pad", &[&x, &pads], vec![string_attribute("mode", "constant")], out, nchw, 0)
+        self.emit("Pad", &[&x, &pads], vec![string_attribute("mode", "constant")], out, nchw, activation::NONE)
     }
 
     fn resize(&mut self, operator: &Operator<'_>) -> Result<(), ConvertError> {
@@ -577,7 +586,7 @@ impl Converter<'_> {
         let attributes =
             vec![string_attribute("mode", "linear"), string_attribute("coordinate_transformation_mode", mode)];
         let out = self.output_shape(operator)?;
-        self.emit("Resize", &[&x, "", "", &sizes], attributes, out, true, 0)
+        self.emit("Resize", &[&x, "", "", &sizes], attributes, out, true, activation::NONE)
     }
 
     fn reshape(&mut self, operator: &Operator<'_>) -> Result<(), ConvertError> {
@@ -594,9 +603,16 @@ impl Converter<'_> {
         if out_shape.len() == 4 {
             let flat = format!("tensor_{out}_reshaped");
             self.graph.node.push(node("Reshape", &[&x, &shape], &flat, vec![]));
-            self.emit("Transpose", &[&flat], vec![ints_attribute("perm", &[0, 3, 1, 2])], (out, out_shape), true, 0)
+            self.emit(
+                "Transpose",
+                &[&flat],
+                vec![ints_attribute("perm", &[0, 3, 1, 2])],
+                (out, out_shape),
+                true,
+                activation::NONE,
+            )
         } else {
-            self.emit("Reshape", &[&x, &shape], vec![], (out, out_shape), false, 0)
+            self.emit("Reshape", &[&x, &shape], vec![], (out, out_shape), false, activation::NONE)
         }
     }
 }
