@@ -16,7 +16,9 @@
 //!    motion reproduces it.
 //! 5. **Ground**: static camera, flat floor: world Z is the camera's up; where a foot is down (low
 //!    and slow), its lowest point is pinned to the floor height and the correction is interpolated
-//!    between contacts, which removes depth noise from the height without flattening jumps.
+//!    between contacts, which removes depth noise from the height without flattening jumps; and
+//!    the whole body is shifted horizontally so the foot stays at its mean position over that
+//!    stance, which removes the same noise from the ground plane (a planted foot sliding).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use understudy_motion::{Fps, HumanMotion, Quat, Skeleton, SkeletonJoint, Vec3};
@@ -536,7 +538,9 @@ pub fn fit(obs: &Observations<'_>, options: &FitOptions) -> Option<Result<Fitted
         }
     }
 
-    let contact = pin_to_floor(&mut positions, frames, dt);
+    let feet_down = pin_to_floor(&mut positions, frames, dt);
+    hold_feet_in_place(&mut positions, frames, &feet_down);
+    let contact: Vec<bool> = (0..frames).map(|t| feet_down[0][t] || feet_down[1][t]).collect();
 
     let c = z_up_from_y_up();
     let skeleton = Skeleton::new(
@@ -582,8 +586,9 @@ const FOOT_POINTS: [[usize; 2]; 2] = [[4, 5], [9, 10]];
 const CONTACT_HEIGHT_M: f64 = 0.06;
 const CONTACT_SPEED_M_PER_S: f64 = 0.5;
 
-/// Moves every frame vertically so a foot that is down stands on z = 0; returns the contact frames.
-fn pin_to_floor(positions: &mut [Vec3], frames: usize, dt: f64) -> Vec<bool> {
+/// Moves every frame vertically so a foot that is down stands on z = 0; returns, per foot, the
+/// frames where it is down.
+fn pin_to_floor(positions: &mut [Vec3], frames: usize, dt: f64) -> [Vec<bool>; 2] {
     let n = JOINTS.len();
     let low = |positions: &[Vec3], t: usize, foot: usize| {
         FOOT_POINTS[foot].iter().map(|&j| positions[t * n + j].z).fold(f64::INFINITY, f64::min)
@@ -598,44 +603,96 @@ fn pin_to_floor(positions: &mut [Vec3], frames: usize, dt: f64) -> Vec<bool> {
     };
     // Per frame: the correction that puts the lowest foot that is down on the floor.
     let mut correction: Vec<Option<f64>> = vec![None; frames];
-    let mut contact = vec![false; frames];
+    let mut contact = [vec![false; frames], vec![false; frames]];
     for t in 0..frames {
         for foot in 0..2 {
             let z = low(positions, t, foot);
             if z - floor < CONTACT_HEIGHT_M && speed(t, foot) < CONTACT_SPEED_M_PER_S {
-                contact[t] = true;
+                contact[foot][t] = true;
                 let c = floor - z;
                 correction[t] = Some(correction[t].map_or(c, |prev: f64| prev.max(c)));
             }
         }
     }
-    let known: Vec<usize> = (0..frames).filter(|&t| correction[t].is_some()).collect();
-    let offsets: Vec<f64> = if known.is_empty() {
-        vec![0.0; frames]
-    } else {
-        let raw: Vec<f64> = (0..frames)
-            .map(|t| {
-                let before = known.iter().rev().find(|&&k| k <= t);
-                let after = known.iter().find(|&&k| k >= t);
-                match (before, after) {
-                    (Some(&a), Some(&b)) if a != b => {
-                        let s = (t - a) as f64 / (b - a) as f64;
-                        correction[a].unwrap_or(0.0) * (1.0 - s) + correction[b].unwrap_or(0.0) * s
-                    }
-                    (Some(&a), _) => correction[a].unwrap_or(0.0),
-                    (None, Some(&b)) => correction[b].unwrap_or(0.0),
-                    (None, None) => 0.0,
-                }
-            })
-            .collect();
-        OneEuro { min_cutoff_hz: 2.0, beta: 0.0, derivative_cutoff_hz: 1.0 }.zero_phase(&raw, dt)
-    };
+    // Smoothed (zero-phase, 2 Hz) so the height correction never jerks.
+    let offsets = OneEuro { min_cutoff_hz: 2.0, beta: 0.0, derivative_cutoff_hz: 1.0 }
+        .zero_phase(&between_contacts(&correction), dt);
     for t in 0..frames {
         for p in &mut positions[t * n..(t + 1) * n] {
             p.z += offsets[t] - floor;
         }
     }
     contact
+}
+
+/// A correction known on some frames, for every frame: linear between the known ones, held
+/// before the first and after the last.
+fn between_contacts(correction: &[Option<f64>]) -> Vec<f64> {
+    let known: Vec<usize> = (0..correction.len()).filter(|&t| correction[t].is_some()).collect();
+    if known.is_empty() {
+        return vec![0.0; correction.len()];
+    }
+    (0..correction.len())
+        .map(|t| {
+            let before = known.iter().rev().find(|&&k| k <= t);
+            let after = known.iter().find(|&&k| k >= t);
+            match (before, after) {
+                (Some(&a), Some(&b)) if a != b => {
+                    let s = (t - a) as f64 / (b - a) as f64;
+                    correction[a].unwrap_or(0.0) * (1.0 - s) + correction[b].unwrap_or(0.0) * s
+                }
+                (Some(&a), _) => correction[a].unwrap_or(0.0),
+                (None, Some(&b)) => correction[b].unwrap_or(0.0),
+                (None, None) => 0.0,
+            }
+        })
+        .collect()
+}
+
+/// Holds each foot still on the floor while it is down: per stance (a run of frames where the foot
+/// is down), the horizontal shift that keeps the foot at its mean position over the stance,
+/// averaged over the feet that are down, between stances interpolated ([`between_contacts`]). Not
+/// smoothed: within a stance it must follow the frame-to-frame noise it cancels.
+/// The shift is a local one around each stance's own mean, so walking keeps its path and the
+/// correction never accumulates; what it removes is the depth noise of the root translation,
+/// which otherwise slides a planted foot back and forth.
+fn hold_feet_in_place(positions: &mut [Vec3], frames: usize, feet_down: &[Vec<bool>; 2]) {
+    let n = JOINTS.len();
+    let centre = |t: usize, foot: usize| {
+        let [heel, toe] = FOOT_POINTS[foot];
+        (0.5 * (positions[t * n + heel] + positions[t * n + toe])).xy()
+    };
+    let mut sums: Vec<Option<(nalgebra::Vector2<f64>, f64)>> = vec![None; frames];
+    for (foot, down) in feet_down.iter().enumerate() {
+        let mut t = 0;
+        while t < frames {
+            if !down[t] {
+                t += 1;
+                continue;
+            }
+            let start = t;
+            while t < frames && down[t] {
+                t += 1;
+            }
+            let stance = start..t;
+            let anchor = stance.clone().map(|k| centre(k, foot)).sum::<nalgebra::Vector2<f64>>() / stance.len() as f64;
+            for k in stance {
+                let shift = anchor - centre(k, foot);
+                let (sum, count) = sums[k].unwrap_or((nalgebra::Vector2::zeros(), 0.0));
+                sums[k] = Some((sum + shift, count + 1.0));
+            }
+        }
+    }
+    let axis = |i: usize| -> Vec<f64> {
+        between_contacts(&sums.iter().map(|s| s.map(|(sum, count)| sum[i] / count)).collect::<Vec<_>>())
+    };
+    let (dx, dy) = (axis(0), axis(1));
+    for t in 0..frames {
+        for p in &mut positions[t * n..(t + 1) * n] {
+            p.x += dx[t];
+            p.y += dy[t];
+        }
+    }
 }
 
 #[cfg(test)]
@@ -652,6 +709,48 @@ mod tests {
         // A hint along the main axis falls through to the next one.
         let q = frame_yz(Vec3::y(), &[Vec3::new(0.0, 3.0, 0.0), Vec3::z()]);
         assert!((q * Vec3::z() - Vec3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_planted_foot_stays_put_while_the_body_jitters_and_a_step_keeps_its_length() {
+        // 12 frames of a body jittering in the ground plane (depth noise); the left foot is down
+        // on frames 0–4, the right on frames 7–11, and the body moves 0.5 m forward in between.
+        let (n, frames) = (JOINTS.len(), 12);
+        let jitter = |t: usize| Vec3::new(0.02 * ((t * 7 % 5) as f64 - 2.0), 0.03 * ((t * 3 % 4) as f64 - 1.5), 0.0);
+        let walk = |t: usize| {
+            Vec3::new(
+                0.0,
+                if t < 5 {
+                    0.0
+                } else if t < 7 {
+                    0.25 * (t - 4) as f64
+                } else {
+                    0.5
+                },
+                0.0,
+            )
+        };
+        let mut positions: Vec<Vec3> = (0..frames)
+            .flat_map(|t| (0..n).map(move |j| Vec3::new(0.01 * j as f64, 0.0, 0.05 * j as f64) + walk(t) + jitter(t)))
+            .collect();
+        let down = [(0..frames).map(|t| t < 5).collect(), (0..frames).map(|t| t >= 7).collect()];
+        let left_heel = |p: &[Vec3], t: usize| p[t * n + FOOT_POINTS[0][0]];
+        let right_heel = |p: &[Vec3], t: usize| p[t * n + FOOT_POINTS[1][0]];
+        let before_spread = (left_heel(&positions, 0) - left_heel(&positions, 1)).xy().norm();
+        assert!(before_spread > 0.01, "the test needs jitter: {before_spread}");
+        hold_feet_in_place(&mut positions, frames, &down);
+        for t in 1..5 {
+            assert!((left_heel(&positions, t) - left_heel(&positions, 0)).norm() < 1e-12, "left foot moved at {t}");
+        }
+        for t in 8..frames {
+            assert!((right_heel(&positions, t) - right_heel(&positions, 7)).norm() < 1e-12, "right foot moved at {t}");
+        }
+        // Each stance sits at its own mean: the step is the 0.5 m walked, the jitter averaged out.
+        let stride = right_heel(&positions, 7).y - left_heel(&positions, 0).y;
+        let mean_jitter = |r: std::ops::Range<usize>| r.clone().map(|t| jitter(t).y).sum::<f64>() / r.len() as f64;
+        assert!((stride - (0.5 + mean_jitter(7..12) - mean_jitter(0..5))).abs() < 1e-12, "stride {stride}");
+        // Heights are the floor pin's business, not this one's.
+        assert!((0..frames).all(|t| (positions[t * n + 3].z - 0.15).abs() < 1e-12));
     }
 
     #[test]
