@@ -605,10 +605,10 @@ fn pin_to_floor(positions: &mut [Vec3], frames: usize, dt: f64) -> [Vec<bool>; 2
     let mut correction: Vec<Option<f64>> = vec![None; frames];
     let mut contact = [vec![false; frames], vec![false; frames]];
     for t in 0..frames {
-        for foot in 0..2 {
+        for (foot, down) in contact.iter_mut().enumerate() {
             let z = low(positions, t, foot);
             if z - floor < CONTACT_HEIGHT_M && speed(t, foot) < CONTACT_SPEED_M_PER_S {
-                contact[foot][t] = true;
+                down[t] = true;
                 let c = floor - z;
                 correction[t] = Some(correction[t].map_or(c, |prev: f64| prev.max(c)));
             }
