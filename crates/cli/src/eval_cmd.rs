@@ -62,10 +62,26 @@ pub struct EvalReport {
     pub success_rate: f64,
     pub errors: Errors,
     pub per_episode: Vec<EpisodeResult>,
+    /// For a stitched sequence: each segment (clip or transition) on its own, the trials starting
+    /// at its first frame and succeeding when they reach its last.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub per_segment: Vec<SegmentResult>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub trace: Option<understudy_report::JointTrace>,
     #[serde(skip)]
     pub first: FirstEpisode,
+}
+
+/// One segment of a sequence, evaluated from its first frame to its last.
+#[derive(Debug, Clone, Serialize)]
+pub struct SegmentResult {
+    pub name: String,
+    /// Control steps of the reference, `[start_frame, end_frame)`.
+    pub start_frame: usize,
+    pub end_frame: usize,
+    pub success_rate: f64,
+    pub errors: Errors,
+    pub mean_steps: f64,
 }
 
 impl EvalReport {
@@ -153,6 +169,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     config.sampling.adaptive = false;
     let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &config)?)?);
     let steps = reference.frames() - 1;
+    // No time limit inside the reference: trials end at its end, a segment's end, or a failure.
     config.episode_secs = (steps + 2) as f64 / reference.fps().get();
     let payload_kg = args.payload_kg.unwrap_or(0.0);
     if payload_kg > 0.0 {
@@ -161,15 +178,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     let mut env = tracking_env(&robot, reference.clone(), config, args.episodes)?;
     let (trainer, iteration) = run.load_policy(&env)?;
 
-    let spec = env.env.spec().clone();
-    let groups = &robot.config().body_groups;
-    let legs: Vec<usize> =
-        groups.get("legs").into_iter().flatten().filter_map(|name| robot.body_index(name)).chain([spec.root]).collect();
-    let is_lower: Vec<bool> = (0..spec.body_count).map(|b| legs.contains(&b)).collect();
-    let lower_count = is_lower.iter().filter(|&&l| l).count().max(1);
-    let upper_count = (spec.body_count - lower_count).max(1);
-    let qpos_index: Vec<usize> = robot.joints().iter().map(|j| j.qpos_index).collect();
-
+    let scorer = Scorer::new(&robot, env.env.spec());
     let mut first = FirstEpisode {
         dt: 1.0 / reference.fps().get(),
         joint_names: robot.joint_names().to_vec(),
@@ -178,78 +187,33 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         // The task's end effectors, in its order: hands, then feet.
         end_effector_names: ["left hand", "right hand", "left foot", "right foot"]
             .iter()
-            .zip(&spec.end_effectors)
+            .zip(&env.env.spec().end_effectors)
             .map(|(role, &b)| format!("{role} ({})", robot.body_names()[b]))
             .collect(),
         ..FirstEpisode::default()
     };
-    let n = args.episodes;
-    let mut sums = vec![Sums::default(); n];
-    let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
-    for _ in 0..steps + 4 {
-        let actions = trainer.policy_actions(env.actor_obs());
-        env.step(&actions);
-        for i in 0..n {
-            if results[i].is_some() {
-                continue;
-            }
-            match env.env.dones()[i] {
-                Done::Running => {
-                    let frame = env.env.frame(i);
-                    let target = reference.bodies(frame);
-                    let actual = env.env.body_positions(i);
-                    let s = &mut sums[i];
-                    for (b, (p, q)) in actual.iter().zip(target.pos).enumerate() {
-                        let d = (p - q).norm();
-                        s.all += d / spec.body_count as f64;
-                        if is_lower[b] {
-                            s.lower += d / lower_count as f64;
-                        } else {
-                            s.upper += d / upper_count as f64;
-                        }
-                    }
-                    for &e in &spec.end_effectors {
-                        s.ee += (actual[e] - target.pos[e]).norm() / spec.end_effectors.len() as f64;
-                    }
-                    let qpos = env.env.qpos(i);
-                    let joints = reference.joint_pos(frame);
-                    s.joints += qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
-                        / joints.len() as f64;
-                    s.steps += 1;
-                    if i == 0 {
-                        first.root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
-                        first
-                            .root_quat
-                            .push(Quat::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6])));
-                        first.joint_pos.extend(qpos_index.iter().map(|&k| qpos[k]));
-                        first.reference_joint_pos.extend_from_slice(joints);
-                        first.end_effector_z.extend(spec.end_effectors.iter().map(|&e| actual[e].z));
-                        first.reference_end_effector_z.extend(spec.end_effectors.iter().map(|&e| target.pos[e].z));
-                        first.torques.extend_from_slice(env.env.actuator_force(i));
-                    }
+    let per_episode = scorer.trials(&mut env, &trainer, &reference, 0..reference.frames(), Some(&mut first));
+    // A sequence's segments, each from its own first frame (the trials above mostly end in the first).
+    let per_segment: Vec<SegmentResult> = if reference.clips().len() > 1 {
+        reference
+            .clips()
+            .iter()
+            .map(|clip| {
+                let results = scorer.trials(&mut env, &trainer, &reference, clip.start..clip.end, None);
+                let n = results.len().max(1) as f64;
+                SegmentResult {
+                    name: clip.name.clone(),
+                    start_frame: clip.start,
+                    end_frame: clip.end,
+                    success_rate: results.iter().filter(|e| e.success).count() as f64 / n,
+                    errors: mean_errors(&results),
+                    mean_steps: results.iter().map(|e| e.steps as f64).sum::<f64>() / n,
                 }
-                done => {
-                    let s = sums[i];
-                    let k = s.steps.max(1) as f64;
-                    results[i] = Some(EpisodeResult {
-                        success: matches!(done, Done::Truncated(_)),
-                        steps: s.steps + 1,
-                        end: format!("{done:?}"),
-                        errors: Errors {
-                            body_pos_m: s.all / k,
-                            upper_body_pos_m: s.upper / k,
-                            lower_body_pos_m: s.lower / k,
-                            joint_pos_rad: s.joints / k,
-                            end_effector_pos_m: s.ee / k,
-                        },
-                    });
-                }
-            }
-        }
-        if results.iter().all(Option::is_some) {
-            break;
-        }
-    }
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     // The first episode as a motion, once, where a file wants it.
     let rollout = if (args.rollout.is_some() || args.recording.is_some()) && first.steps() > 0 {
         let motion = RobotMotion::new(
@@ -288,9 +252,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             policy_rad: FirstEpisode::column(&first.joint_pos, width, j).collect(),
         }
     });
-    let per_episode: Vec<EpisodeResult> = results.into_iter().flatten().collect();
     let count = per_episode.len().max(1) as f64;
-    let mean = |error: fn(&Errors) -> f64| mean_and_spread(&per_episode, error).0;
     let report = EvalReport {
         motion: motion_path.display().to_string(),
         iteration,
@@ -298,18 +260,151 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         reference_steps: steps,
         payload_kg,
         success_rate: per_episode.iter().filter(|e| e.success).count() as f64 / count,
-        errors: Errors {
-            body_pos_m: mean(|e| e.body_pos_m),
-            upper_body_pos_m: mean(|e| e.upper_body_pos_m),
-            lower_body_pos_m: mean(|e| e.lower_body_pos_m),
-            joint_pos_rad: mean(|e| e.joint_pos_rad),
-            end_effector_pos_m: mean(|e| e.end_effector_pos_m),
-        },
+        errors: mean_errors(&per_episode),
         per_episode,
+        per_segment,
         trace,
         first,
     };
     Ok(report)
+}
+
+/// The episode means over the trials.
+fn mean_errors(episodes: &[EpisodeResult]) -> Errors {
+    let mean = |error: fn(&Errors) -> f64| mean_and_spread(episodes, error).0;
+    Errors {
+        body_pos_m: mean(|e| e.body_pos_m),
+        upper_body_pos_m: mean(|e| e.upper_body_pos_m),
+        lower_body_pos_m: mean(|e| e.lower_body_pos_m),
+        joint_pos_rad: mean(|e| e.joint_pos_rad),
+        end_effector_pos_m: mean(|e| e.end_effector_pos_m),
+    }
+}
+
+/// What the errors are measured over: the task's bodies split into upper and lower body, its end
+/// effectors, and the joints' positions in `qpos`.
+struct Scorer {
+    body_count: usize,
+    end_effectors: Vec<usize>,
+    is_lower: Vec<bool>,
+    lower_count: usize,
+    upper_count: usize,
+    qpos_index: Vec<usize>,
+}
+
+impl Scorer {
+    fn new(robot: &understudy_robot::Robot, spec: &understudy_track::TaskSpec) -> Self {
+        let legs: Vec<usize> = robot
+            .config()
+            .body_groups
+            .get("legs")
+            .into_iter()
+            .flatten()
+            .filter_map(|name| robot.body_index(name))
+            .chain([spec.root])
+            .collect();
+        let is_lower: Vec<bool> = (0..spec.body_count).map(|b| legs.contains(&b)).collect();
+        let lower_count = is_lower.iter().filter(|&&l| l).count().max(1);
+        Self {
+            body_count: spec.body_count,
+            end_effectors: spec.end_effectors.clone(),
+            upper_count: (spec.body_count - lower_count).max(1),
+            is_lower,
+            lower_count,
+            qpos_index: robot.joints().iter().map(|j| j.qpos_index).collect(),
+        }
+    }
+
+    /// One trial per instance from reference frame `frames.start`, with the deterministic policy,
+    /// until a failure or frame `frames.end − 1` (success). `first` records instance 0 step by step.
+    /// A fresh environment's instances already start at frame 0; any other start resets them
+    /// (drawing new start noise).
+    fn trials(
+        &self,
+        env: &mut crate::policy_run::TrackingTask,
+        trainer: &understudy_learn::Trainer<understudy_learn::TchActorCritic>,
+        reference: &TrackingReference,
+        frames: std::ops::Range<usize>,
+        mut first: Option<&mut FirstEpisode>,
+    ) -> Vec<EpisodeResult> {
+        let n = env.num_envs();
+        if frames.start > 0 || (0..n).any(|i| env.env.frame(i) != 0) {
+            for i in 0..n {
+                env.env.reset_to(i, frames.start);
+            }
+        }
+        let last = frames.end.min(reference.frames()) - 1;
+        let mut sums = vec![Sums::default(); n];
+        let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
+        let finish = |s: &Sums, success: bool, end: String| {
+            let k = s.steps.max(1) as f64;
+            EpisodeResult {
+                success,
+                steps: s.steps + 1,
+                end,
+                errors: Errors {
+                    body_pos_m: s.all / k,
+                    upper_body_pos_m: s.upper / k,
+                    lower_body_pos_m: s.lower / k,
+                    joint_pos_rad: s.joints / k,
+                    end_effector_pos_m: s.ee / k,
+                },
+            }
+        };
+        for _ in frames.start..last + 4 {
+            let actions = trainer.policy_actions(env.actor_obs());
+            env.step(&actions);
+            for i in 0..n {
+                if results[i].is_some() {
+                    continue;
+                }
+                let done = env.env.dones()[i];
+                if done != Done::Running {
+                    results[i] = Some(finish(&sums[i], matches!(done, Done::Truncated(_)), format!("{done:?}")));
+                    continue;
+                }
+                let frame = env.env.frame(i);
+                let target = reference.bodies(frame);
+                let actual = env.env.body_positions(i);
+                let s = &mut sums[i];
+                for (b, (p, q)) in actual.iter().zip(target.pos).enumerate() {
+                    let d = (p - q).norm();
+                    s.all += d / self.body_count as f64;
+                    if self.is_lower[b] {
+                        s.lower += d / self.lower_count as f64;
+                    } else {
+                        s.upper += d / self.upper_count as f64;
+                    }
+                }
+                for &e in &self.end_effectors {
+                    s.ee += (actual[e] - target.pos[e]).norm() / self.end_effectors.len() as f64;
+                }
+                let qpos = env.env.qpos(i);
+                let joints = reference.joint_pos(frame);
+                s.joints += self.qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
+                    / joints.len() as f64;
+                s.steps += 1;
+                if let (0, Some(first)) = (i, first.as_deref_mut()) {
+                    first.root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
+                    first
+                        .root_quat
+                        .push(Quat::from_quaternion(nalgebra::Quaternion::new(qpos[3], qpos[4], qpos[5], qpos[6])));
+                    first.joint_pos.extend(self.qpos_index.iter().map(|&k| qpos[k]));
+                    first.reference_joint_pos.extend_from_slice(joints);
+                    first.end_effector_z.extend(self.end_effectors.iter().map(|&e| actual[e].z));
+                    first.reference_end_effector_z.extend(self.end_effectors.iter().map(|&e| target.pos[e].z));
+                    first.torques.extend_from_slice(env.env.actuator_force(i));
+                }
+                if frame >= last && frames.end < reference.frames() {
+                    results[i] = Some(finish(&sums[i], true, "ReachedSegmentEnd".into()));
+                }
+            }
+            if results.iter().all(Option::is_some) {
+                break;
+            }
+        }
+        results.into_iter().flatten().collect()
+    }
 }
 
 /// The joint whose reference position spans the widest range.
@@ -355,5 +450,24 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
     println!("  end-effector error     {:>7.3} m", report.errors.end_effector_pos_m);
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
+    if !report.per_segment.is_empty() {
+        println!("  each segment from its own first frame:");
+        println!(
+            "    {:<28} {:>6} {:>8} {:>9} {:>7} {:>7} {:>11}",
+            "segment", "steps", "success", "body MAE", "upper", "lower", "mean steps"
+        );
+        for seg in &report.per_segment {
+            println!(
+                "    {:<28} {:>6} {:>7.1}% {:>8.3}m {:>6.3}m {:>6.3}m {:>11.1}",
+                seg.name,
+                seg.end_frame - seg.start_frame,
+                100.0 * seg.success_rate,
+                seg.errors.body_pos_m,
+                seg.errors.upper_body_pos_m,
+                seg.errors.lower_body_pos_m,
+                seg.mean_steps
+            );
+        }
+    }
     Ok(())
 }

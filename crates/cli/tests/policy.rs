@@ -228,6 +228,25 @@ fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
     let out = ok(&["train", s(&sequence), "-o", s(&run), "--envs", "2", "--iterations", "1", "--threads", "1"]);
     // Two clips and the transition between them.
     assert!(out.contains("3 clips") && out.contains("1 thread,"), "{out}");
+
+    // Evaluated, each segment also runs from its own first frame: the three cover the sequence.
+    let json: serde_json::Value = serde_json::from_str(&ok(&["eval", s(&run), "--episodes", "3", "--json"])).unwrap();
+    let segments = json["per_segment"].as_array().unwrap();
+    let names: Vec<&str> = segments.iter().map(|g| g["name"].as_str().unwrap()).collect();
+    assert_eq!(names.len(), 3, "{names:?}");
+    assert_eq!(names[0], names[2], "the wave twice: {names:?}");
+    let frame = |g: &serde_json::Value, key: &str| g[key].as_u64().unwrap();
+    assert_eq!(frame(&segments[0], "start_frame"), 0);
+    for pair in segments.windows(2) {
+        assert_eq!(frame(&pair[0], "end_frame"), frame(&pair[1], "start_frame"), "{segments:?}");
+    }
+    assert_eq!(frame(&segments[2], "end_frame"), json["reference_steps"].as_u64().unwrap() + 1);
+    for g in segments {
+        let length = (frame(g, "end_frame") - frame(g, "start_frame")) as f64;
+        let (rate, steps) = (g["success_rate"].as_f64().unwrap(), g["mean_steps"].as_f64().unwrap());
+        assert!((0.0..=1.0).contains(&rate) && steps >= 1.0 && steps <= length + 1.0, "{g}");
+        assert!(g["errors"]["body_pos_m"].as_f64().unwrap() > 0.0, "{g}");
+    }
 }
 
 #[test]
