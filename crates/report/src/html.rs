@@ -197,6 +197,23 @@ fn task_section(out: &mut String, task: &TaskReport) -> Result<(), FigureError> 
             e.joint_pos_rad,
             e.end_effector_pos_m
         );
+        if !e.segments.is_empty() {
+            let _ = writeln!(
+                out,
+                "<p>Each segment from its own first frame:</p><table><tr><th>segment</th><th>steps</th><th>success</th><th>body MAE m</th></tr>"
+            );
+            for g in &e.segments {
+                let _ = writeln!(
+                    out,
+                    "<tr><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{:.0} %</td><td class=\"num\">{:.3}</td></tr>",
+                    escape(&g.name),
+                    g.steps,
+                    100.0 * g.success_rate,
+                    g.body_pos_m
+                );
+            }
+            out.push_str("</table>\n");
+        }
         if let Some(trace) = &e.trace {
             figure(out, "joint-trace", &figures::joint_trace(trace)?);
         }
@@ -210,7 +227,7 @@ fn task_section(out: &mut String, task: &TaskReport) -> Result<(), FigureError> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{CurvePoint, EvaluationReport, JointTrace, RetargetSummary, TrainingReport};
+    use crate::{CurvePoint, EvaluationReport, JointTrace, RetargetSummary, SegmentEvaluation, TrainingReport};
 
     fn sample() -> RunReport {
         let clip = |name: &str, kept: bool, err: f64| ClipReport {
@@ -255,6 +272,12 @@ mod tests {
                         reference_rad: vec![0.0, 0.5, 1.0],
                         policy_rad: vec![0.0, 0.4, 0.9],
                     }),
+                    segments: vec![SegmentEvaluation {
+                        name: "wave → <squat>".into(),
+                        steps: 32,
+                        success_rate: 0.5,
+                        body_pos_m: 0.061,
+                    }],
                     ..Default::default()
                 }),
                 ..Default::default()
@@ -278,6 +301,10 @@ mod tests {
         assert!(html.contains("c: pelvis reaches 24.0 m/s"));
         // The share figure labels the bar with kept/total.
         assert!(html.contains("2/3\n</text>"));
+        // A sequence's segments, each a row.
+        assert!(html.contains(
+            "<tr><td>wave → &lt;squat&gt;</td><td class=\"num\">32</td><td class=\"num\">50 %</td><td class=\"num\">0.061</td></tr>"
+        ));
     }
 
     #[test]

@@ -137,6 +137,18 @@ pub struct EvaluationReport {
     pub end_effector_pos_m: f64,
     /// One joint of the first episode, reference against policy.
     pub trace: Option<JointTrace>,
+    /// A stitched sequence's segments, each evaluated from its own first frame.
+    #[serde(default)]
+    pub segments: Vec<SegmentEvaluation>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct SegmentEvaluation {
+    pub name: String,
+    /// Control steps.
+    pub steps: usize,
+    pub success_rate: f64,
+    pub body_pos_m: f64,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

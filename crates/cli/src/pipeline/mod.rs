@@ -619,6 +619,16 @@ fn task_stages(
             lower_body_pos_m: e.errors.lower_body_pos_m,
             joint_pos_rad: e.errors.joint_pos_rad,
             end_effector_pos_m: e.errors.end_effector_pos_m,
+            segments: e
+                .per_segment
+                .iter()
+                .map(|g| understudy_report::SegmentEvaluation {
+                    name: g.name.clone(),
+                    steps: g.end_frame - g.start_frame,
+                    success_rate: g.success_rate,
+                    body_pos_m: g.errors.body_pos_m,
+                })
+                .collect(),
             trace: e.trace,
         })
     })?;
