@@ -157,12 +157,12 @@ fn demo_video() -> Result<std::path::PathBuf, String> {
 
 /// A third task from a real video: extracted with the lite model, then like the others.
 fn video_task(video: &Path) -> String {
-    let path = video.display().to_string().replace('\\', "\\\\").replace('"', "\\\"");
+    let path = toml::Value::String(video.display().to_string());
     format!(
         "\n# Added by `understudy demo`: a task from a real video (Pose2Sim's demo, BSD-3-Clause), extracted\n\
          # with the lite pose model.\n\
          [extract]\nmodel = \"lite\"\n\n\
-         [[task]]\nname = \"step\"\nprompt = \"a person steps across a force plate\"\nvideos = [\"{path}\"]\n"
+         [[task]]\nname = \"step\"\nprompt = \"a person steps across a force plate\"\nvideos = [{path}]\n"
     )
 }
 

@@ -25,6 +25,8 @@ pub struct EvalArgs<'a> {
     pub json: bool,
     /// Record one joint of the first episode (the one the reference moves most) for a figure.
     pub trace: bool,
+    /// For a stitched sequence, also evaluate each segment from its own first frame.
+    pub segments: bool,
     /// Write the first episode as executed here, in the format its extension names (for
     /// `understudy view`).
     pub rollout: Option<&'a Path>,
@@ -194,7 +196,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
     };
     let per_episode = scorer.trials(&mut env, &trainer, &reference, 0..reference.frames(), Some(&mut first));
     // A sequence's segments, each from its own first frame (the trials above mostly end in the first).
-    let per_segment: Vec<SegmentResult> = if reference.clips().len() > 1 {
+    let per_segment: Vec<SegmentResult> = if args.segments && reference.clips().len() > 1 {
         reference
             .clips()
             .iter()
@@ -422,7 +424,15 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
     if let Some(dir) = args.plots {
         // The torque figure compares against the same first episode without the payload.
         let unloaded = if payload_kg > 0.0 {
-            let args = EvalArgs { episodes: 1, payload_kg: None, rollout: None, plots: None, recording: None, ..*args };
+            let args = EvalArgs {
+                episodes: 1,
+                payload_kg: None,
+                segments: false,
+                rollout: None,
+                plots: None,
+                recording: None,
+                ..*args
+            };
             Some(evaluate(&args)?.first)
         } else {
             None

@@ -505,6 +505,7 @@ fn main() -> ExitCode {
                 clean,
                 json,
                 trace: false,
+                segments: true,
                 rollout: rollout.as_deref(),
                 plots: plots.as_deref(),
                 recording: recording.as_deref(),

@@ -23,6 +23,7 @@ mod human;
 mod kinematics;
 mod resample;
 mod robot;
+mod runs;
 mod skeleton;
 
 pub use differentiate::{angular_velocities, central_differences};
@@ -32,6 +33,7 @@ pub use human::HumanMotion;
 pub use kinematics::BodyKinematics;
 pub use resample::ResamplePlan;
 pub use robot::RobotMotion;
+pub use runs::true_runs;
 pub use skeleton::{Skeleton, SkeletonJoint};
 
 /// Positions are metres in the Z-up world frame.

@@ -10,7 +10,7 @@
 //! is blended in and out over [`ContactConfig::blend_secs`].
 
 use serde::Deserialize;
-use understudy_motion::Vec3;
+use understudy_motion::{Vec3, true_runs};
 
 /// Settings, as data (`[contact]` in a retarget map).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -117,19 +117,9 @@ pub fn detect(
         .collect();
     // Drop touches shorter than the minimum duration.
     let min_frames = (config.min_duration_secs / dt_secs).ceil() as usize;
-    let mut t = 0;
-    while t < frames {
-        if down[t] {
-            let start = t;
-            while t < frames && down[t] {
-                t += 1;
-            }
-            if t - start < min_frames {
-                down[start..t].iter_mut().for_each(|d| *d = false);
-            }
-        } else {
-            t += 1;
-        }
+    let short: Vec<std::ops::Range<usize>> = true_runs(&down).filter(|run| run.len() < min_frames).collect();
+    for run in short {
+        down[run].iter_mut().for_each(|d| *d = false);
     }
     down
 }
@@ -148,17 +138,7 @@ pub fn lock(
     let blend = ((config.blend_secs / dt_secs).round() as usize).max(1);
     let mut strength = vec![0.0; frames];
     let index = |t: usize| t * keypoints + point.keypoint;
-    let mut t = 0;
-    while t < frames {
-        if !down[t] {
-            t += 1;
-            continue;
-        }
-        let start = t;
-        while t < frames && down[t] {
-            t += 1;
-        }
-        let end = t; // exclusive
+    for std::ops::Range { start, end } in true_runs(down) {
         // The lock starts where the point lands and is dragged only beyond the allowance.
         let mut anchor = targets[index(start)];
         let mut shift = vec![Vec3::zeros(); end - start];

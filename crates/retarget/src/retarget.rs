@@ -204,6 +204,9 @@ pub fn retarget(
         .frames
         .iter()
         .map(|f| {
+            if f.fallback.is_none() {
+                return f.clone();
+            }
             let mut angles: Vec<f64> = (0..frames)
                 .filter_map(|t| {
                     let p = &targets[t * k..(t + 1) * k];
@@ -212,11 +215,7 @@ pub fn retarget(
                     cos.is_finite().then(|| cos.abs().min(1.0).acos().to_degrees())
                 })
                 .collect();
-            if f.fallback.is_some() && median(&mut angles) < MIN_SECONDARY_ANGLE_DEG {
-                f.with_fallback()
-            } else {
-                f.clone()
-            }
+            if median(&mut angles) < MIN_SECONDARY_ANGLE_DEG { f.with_fallback() } else { f.clone() }
         })
         .collect();
     let pelvis_frame = frames_used.iter().find(|f| f.body == map.keypoints[0].0);

@@ -21,7 +21,7 @@
 //!    stance, which removes the same noise from the ground plane (a planted foot sliding).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-use understudy_motion::{Fps, HumanMotion, Quat, Skeleton, SkeletonJoint, Vec3};
+use understudy_motion::{Fps, HumanMotion, Quat, Skeleton, SkeletonJoint, Vec3, true_runs};
 
 use crate::filter::OneEuro;
 use crate::landmarks as lm;
@@ -628,25 +628,20 @@ fn pin_to_floor(positions: &mut [Vec3], frames: usize, dt: f64) -> [Vec<bool>; 2
 /// A correction known on some frames, for every frame: linear between the known ones, held
 /// before the first and after the last.
 fn between_contacts(correction: &[Option<f64>]) -> Vec<f64> {
-    let known: Vec<usize> = (0..correction.len()).filter(|&t| correction[t].is_some()).collect();
-    if known.is_empty() {
+    let known: Vec<(usize, f64)> = correction.iter().enumerate().filter_map(|(t, c)| c.map(|c| (t, c))).collect();
+    let (Some(&(_, first_value)), Some(&(last, last_value))) = (known.first(), known.last()) else {
         return vec![0.0; correction.len()];
+    };
+    let mut out = vec![first_value; correction.len()];
+    for pair in known.windows(2) {
+        let ((a, va), (b, vb)) = (pair[0], pair[1]);
+        for (t, o) in out.iter_mut().enumerate().take(b).skip(a) {
+            let s = (t - a) as f64 / (b - a) as f64;
+            *o = va * (1.0 - s) + vb * s;
+        }
     }
-    (0..correction.len())
-        .map(|t| {
-            let before = known.iter().rev().find(|&&k| k <= t);
-            let after = known.iter().find(|&&k| k >= t);
-            match (before, after) {
-                (Some(&a), Some(&b)) if a != b => {
-                    let s = (t - a) as f64 / (b - a) as f64;
-                    correction[a].unwrap_or(0.0) * (1.0 - s) + correction[b].unwrap_or(0.0) * s
-                }
-                (Some(&a), _) => correction[a].unwrap_or(0.0),
-                (None, Some(&b)) => correction[b].unwrap_or(0.0),
-                (None, None) => 0.0,
-            }
-        })
-        .collect()
+    out[last..].iter_mut().for_each(|o| *o = last_value);
+    out
 }
 
 /// Holds each foot still on the floor while it is down: per stance (a run of frames where the foot
@@ -664,17 +659,7 @@ fn hold_feet_in_place(positions: &mut [Vec3], frames: usize, feet_down: &[Vec<bo
     };
     let mut sums: Vec<Option<(nalgebra::Vector2<f64>, f64)>> = vec![None; frames];
     for (foot, down) in feet_down.iter().enumerate() {
-        let mut t = 0;
-        while t < frames {
-            if !down[t] {
-                t += 1;
-                continue;
-            }
-            let start = t;
-            while t < frames && down[t] {
-                t += 1;
-            }
-            let stance = start..t;
+        for stance in true_runs(down) {
             let anchor = stance.clone().map(|k| centre(k, foot)).sum::<nalgebra::Vector2<f64>>() / stance.len() as f64;
             for k in stance {
                 let shift = anchor - centre(k, foot);

@@ -602,6 +602,7 @@ fn task_stages(
             clean: false,
             json: false,
             trace: true,
+            segments: true,
             rollout: Some(&dir.join(outputs::ROLLOUT_FILE)),
             plots: None,
             recording: None,
