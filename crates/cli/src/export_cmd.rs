@@ -10,13 +10,27 @@ use std::sync::Arc;
 
 use understudy_learn::VecEnv;
 use understudy_learn::onnx::TimeTable;
-use understudy_track::{ObservationSet, TrackingReference};
+use understudy_track::{ActionBase, ObservationSet, TaskSpec, TrackingReference};
 
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{Run, control_fps, load_motion, sha256_file, tracking_env};
 
 fn list<T: std::fmt::Display>(items: impl IntoIterator<Item = T>) -> String {
     items.into_iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")
+}
+
+/// For a policy acting relative to the reference: per observed step `t`, the actions that put the
+/// PD targets on the reference pose the environment steered to, `(reference(t + 1) − default) /
+/// scale`, so the graph's `actions` keep the deployer's `default + scale · a` meaning.
+fn reference_action_offset(reference: &TrackingReference, spec: &TaskSpec) -> TimeTable {
+    let frames = reference.frames();
+    let mut data = Vec::with_capacity(frames * spec.joint_count);
+    for t in 0..frames {
+        let target = reference.joint_pos((t + 1).min(frames - 1));
+        let defaults = spec.default_joint_pos.iter().zip(&spec.action_scale);
+        data.extend(target.iter().zip(defaults).map(|(q, (d, scale))| ((q - d) / scale) as f32));
+    }
+    TimeTable { name: "action_offset".into(), row_shape: vec![spec.joint_count], data }
 }
 
 pub fn run(run_dir: &Path, output: &Path) -> Outcome {
@@ -88,7 +102,12 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
         ("motion_sha256".into(), run.spec.motion_sha256.clone()),
         ("training_iteration".into(), iteration.to_string()),
     ];
-    trainer.policy_graph(tables, metadata).write(output)?;
+    let mut graph = trainer.policy_graph(tables, metadata);
+    if run.env_config.action_base == ActionBase::Reference {
+        graph.action_offset = Some(reference_action_offset(&reference, spec));
+        graph.metadata.push(("action_base".into(), "reference (added inside the graph)".into()));
+    }
+    graph.write(output)?;
     println!(
         "wrote {}: policy of iteration {iteration}, obs {} → actions {}, reference of {frames} steps at {} fps \
          ({} tracked bodies), normalizer inside",

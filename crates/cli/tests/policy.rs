@@ -13,8 +13,13 @@ use understudy_formats::mjlab_npz::{ExpectedOrder, read_mjlab_npz};
 use understudy_learn::{PpoConfig, TchActorCritic, Trainer};
 use understudy_robot::Robot;
 
-fn onnx_runtime() -> PathBuf {
-    PathBuf::from(env!("UNDERSTUDY_DEPS_DIR")).join("onnxruntime/libonnxruntime.so")
+/// Loads ONNX Runtime once for this test binary (its tests run in parallel).
+fn init_onnx_runtime() {
+    static INIT: std::sync::Once = std::sync::Once::new();
+    INIT.call_once(|| {
+        let library = PathBuf::from(env!("UNDERSTUDY_DEPS_DIR")).join("onnxruntime/libonnxruntime.so");
+        ort::init_from(library.display().to_string()).commit().unwrap();
+    });
 }
 
 fn curve_iterations(run: &Path) -> Vec<u64> {
@@ -42,6 +47,24 @@ fn recording_rows(path: &Path, entity: &str) -> usize {
         .filter(|l| l.contains(&format!(" - {entity} - data columns")))
         .filter_map(|l| l.split(" with ").nth(1)?.split(' ').next()?.parse::<usize>().ok())
         .sum()
+}
+
+/// The trainer's own policy from a run's checkpoint (actor and critic widths given), on `rows`
+/// random raw observations: the observations and its actions.
+fn policy_on_random_observations(
+    run: &Path,
+    iteration: u32,
+    (actor_dim, critic_dim): (usize, usize),
+    rows: usize,
+    seed: u64,
+) -> (Vec<f32>, Vec<f32>) {
+    let config = PpoConfig::from_toml(&std::fs::read_to_string(run.join("ppo.toml")).unwrap(), "ppo.toml").unwrap();
+    let mut trainer = Trainer::new(config.clone(), TchActorCritic::new(actor_dim, critic_dim, 29, &config));
+    trainer.resume(&run.join(format!("checkpoints/iter_{iteration:06}"))).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let obs: Vec<f32> = (0..rows * actor_dim).map(|_| rng.gen_range(-2.0..2.0)).collect();
+    let actions = trainer.policy_actions(&obs);
+    (obs, actions)
 }
 
 #[test]
@@ -121,7 +144,7 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let out = ok(&["export", s(&run), "-o", s(&onnx)]);
     assert!(out.contains("iteration 3") && out.contains("obs 599 → actions 29"), "{out}");
 
-    ort::init_from(onnx_runtime().display().to_string()).commit().unwrap();
+    init_onnx_runtime();
     let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
     let meta = session.metadata().unwrap();
     let field = |key: &str| meta.custom(key).unwrap().unwrap_or_else(|| panic!("no metadata `{key}`"));
@@ -144,13 +167,8 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     drop(meta);
 
     // The trainer's own policy from the newest checkpoint, on the same (raw) observations.
-    let config = PpoConfig::from_toml(&std::fs::read_to_string(run.join("ppo.toml")).unwrap(), "ppo.toml").unwrap();
-    let mut trainer = Trainer::new(config.clone(), TchActorCritic::new(599, 780, 29, &config));
-    trainer.resume(&run.join("checkpoints/iter_000003")).unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let rows = 5;
-    let obs: Vec<f32> = (0..rows * 599).map(|_| rng.gen_range(-2.0..2.0)).collect();
-    let expected = trainer.policy_actions(&obs);
+    let (obs, expected) = policy_on_random_observations(&run, 3, (599, 780), rows, 11);
     let reference =
         read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
     let frames = reference.motion.frames();
@@ -246,6 +264,69 @@ fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
         let (rate, steps) = (g["success_rate"].as_f64().unwrap(), g["mean_steps"].as_f64().unwrap());
         assert!((0.0..=1.0).contains(&rate) && steps >= 1.0 && steps <= length + 1.0, "{g}");
         assert!(g["errors"]["body_pos_m"].as_f64().unwrap() > 0.0, "{g}");
+        let spread = g["body_pos_std_m"].as_f64().unwrap();
+        assert!((0.0..g["errors"]["body_pos_m"].as_f64().unwrap() * 3.0).contains(&spread), "{g}");
+    }
+}
+
+#[test]
+fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_to_the_default_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let motion = dir.path().join("wave.npz");
+    ok(&["convert", s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/g1_wave.toml")), "-o", s(&motion)]);
+    let env_config = dir.path().join("env.toml");
+    std::fs::write(&env_config, "observations = \"beyondmimic\"\naction_base = \"reference\"\n").unwrap();
+    let ppo = dir.path().join("ppo.toml");
+    std::fs::write(&ppo, "steps_per_env = 4\nepochs = 1\nminibatches = 2\nactor_hidden = [32]\ncritic_hidden = [32]\n")
+        .unwrap();
+    let run = dir.path().join("run");
+    ok(&[
+        "train",
+        s(&motion),
+        "-o",
+        s(&run),
+        "--envs",
+        "2",
+        "--iterations",
+        "1",
+        "--threads",
+        "1",
+        "--env-config",
+        s(&env_config),
+        "--ppo-config",
+        s(&ppo),
+    ]);
+    let onnx = dir.path().join("policy.onnx");
+    ok(&["export", s(&run), "-o", s(&onnx)]);
+
+    init_onnx_runtime();
+    let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
+    let meta = session.metadata().unwrap();
+    assert!(meta.custom("action_base").unwrap().unwrap().starts_with("reference"));
+    drop(meta);
+    let rows = 4;
+    let (obs, policy) = policy_on_random_observations(&run, 1, (160, 286), rows, 3);
+    let robot = Robot::from_name("g1").unwrap();
+    let reference =
+        read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
+    let frames = reference.motion.frames();
+    let time: Vec<f32> = vec![0.0, 10.0, (frames - 2) as f32, (frames - 1) as f32];
+    let outputs = session
+        .run(ort::inputs![
+            "obs" => Tensor::from_array(([rows, 160], obs)).unwrap(),
+            "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
+        ])
+        .unwrap();
+    let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
+    // A deployer's target, default + scale · action, is the environment's: the reference at the
+    // step the policy steers to, plus scale times the network's output.
+    for (row, &t) in time.iter().enumerate() {
+        let next = reference.motion.joint_pos_at((t as usize + 1).min(frames - 1));
+        for (j, joint) in robot.joints().iter().enumerate() {
+            let deployed = joint.default_rad + joint.action_scale * f64::from(actions[row * 29 + j]);
+            let trained = next[j] + joint.action_scale * f64::from(policy[row * 29 + j]);
+            assert!((deployed - trained).abs() < 1e-5, "step {t}, joint {j}: {deployed} ≠ {trained}");
+        }
     }
 }
 

@@ -3,7 +3,10 @@
 //! Inputs `obs` `[batch, obs_dim]` and (when there are tables) `time_step` `[batch, 1]`, float.
 //! Outputs `actions` `[batch, action_dim]` — the raw network output; the deployer applies
 //! `default + scale · a` — and one output per [`TimeTable`], the table's row at `time_step` (cast to an
-//! integer and clamped to the table), e.g. the reference `joint_pos` at that step. The observation
+//! integer and clamped to the table), e.g. the reference `joint_pos` at that step. A policy whose
+//! actions are relative to something that moves with time (the reference's pose) carries that as
+//! [`PolicyGraph::action_offset`], added inside the graph, so `actions` keeps the deployer's
+//! `default + scale · a` meaning. The observation
 //! normalizer is inside the graph (`(obs − shift) · scale`), so the deployer feeds raw observations.
 //! Metadata strings ride in the model's `metadata_props`.
 //!
@@ -45,6 +48,8 @@ pub struct PolicyGraph {
     /// `(shift, scale)`: the observation normalizer as `(obs − shift) · scale`; `None` for none.
     pub normalizer: Option<(Vec<f32>, Vec<f32>)>,
     pub tables: Vec<TimeTable>,
+    /// Added to the network's output at `time_step` (rows of `action_dim`); `None` for none.
+    pub action_offset: Option<TimeTable>,
     pub metadata: Vec<(String, String)>,
 }
 
@@ -69,12 +74,13 @@ impl PolicyGraph {
             h = "obs_normalized".into();
         }
         let layers = self.actor.layers.len();
+        let network_out = if self.action_offset.is_some() { "actions.policy" } else { "actions" };
         for (k, layer) in self.actor.layers.iter().enumerate() {
             let (w, b) = (format!("actor.{k}.weight"), format!("actor.{k}.bias"));
             graph.initializer.push(float_tensor(&w, &[layer.outputs, layer.inputs], &layer.weight));
             graph.initializer.push(float_tensor(&b, &[layer.outputs], &layer.bias));
             let last = k + 1 == layers;
-            let linear = if last { "actions".to_owned() } else { format!("actor.{k}.linear") };
+            let linear = if last { network_out.to_owned() } else { format!("actor.{k}.linear") };
             graph.node.push(node("Gemm", &[&h, &w, &b], &linear, vec![int_attribute("transB", 1)]));
             if last {
                 break;
@@ -85,12 +91,22 @@ impl PolicyGraph {
         }
         graph.output.push(value_info("actions", DataType::FLOAT, &[None, Some(self.actor.outputs())]));
 
-        if !self.tables.is_empty() {
-            let frames = self.tables.iter().map(TimeTable::frames).min().unwrap_or(0);
-            if frames == 0 || self.tables.iter().any(|t| t.frames() != frames) {
+        let timed: Vec<&TimeTable> = self.tables.iter().chain(&self.action_offset).collect();
+        if !timed.is_empty() {
+            let frames = timed.iter().map(|t| t.frames()).min().unwrap_or(0);
+            if frames == 0 || timed.iter().any(|t| t.frames() != frames) {
                 return Err(LearnError::Backend(format!(
                     "every exported table needs the same number of frames (≥ 1); got {:?}",
-                    self.tables.iter().map(|t| (&t.name, t.frames())).collect::<Vec<_>>()
+                    timed.iter().map(|t| (&t.name, t.frames())).collect::<Vec<_>>()
+                )));
+            }
+            if let Some(offset) = &self.action_offset
+                && offset.row_shape != [self.actor.outputs()]
+            {
+                return Err(LearnError::Backend(format!(
+                    "the action offset's rows are {:?}, the policy has {} actions",
+                    offset.row_shape,
+                    self.actor.outputs()
                 )));
             }
             graph.input.push(value_info("time_step", DataType::FLOAT, &[None, Some(1)]));
@@ -116,6 +132,16 @@ impl PolicyGraph {
                 let mut out_dims = vec![None];
                 out_dims.extend(table.row_shape.iter().map(|&d| Some(d)));
                 graph.output.push(value_info(&table.name, DataType::FLOAT, &out_dims));
+            }
+            if let Some(offset) = &self.action_offset {
+                graph.initializer.push(float_tensor(
+                    "table.action_offset",
+                    &[frames, self.actor.outputs()],
+                    &offset.data,
+                ));
+                let gather = vec![int_attribute("axis", 0)];
+                graph.node.push(node("Gather", &["table.action_offset", "time.index"], "actions.offset", gather));
+                graph.node.push(node("Add", &["actions.policy", "actions.offset"], "actions", vec![]));
             }
         }
 

@@ -194,6 +194,7 @@ impl<B: ActorCritic> Trainer<B> {
             actor: self.backend.actor_weights(),
             normalizer: self.state.config.normalize_observations.then(|| self.state.actor_normalizer.affine()),
             tables,
+            action_offset: None,
             metadata,
         }
     }

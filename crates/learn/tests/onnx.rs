@@ -71,4 +71,32 @@ fn onnx_runtime_reproduces_the_trainers_actions_and_tables() {
         assert_eq!(&body[i * 6..i * 6 + 6], &poses[frame * 6..frame * 6 + 6]);
         assert_eq!(&vel[i * 4..i * 4 + 4], &speeds[frame * 4..frame * 4 + 4]);
     }
+    drop(outputs);
+
+    // With an action offset per step, the graph's actions are the policy's plus that step's row.
+    let offsets: Vec<f32> = vec![0.5, -1.0, 2.0, 0.25, -3.0, 4.0];
+    let mut graph = trainer.policy_graph(Vec::new(), Vec::new());
+    graph.action_offset = Some(TimeTable { name: "action_offset".into(), row_shape: vec![2], data: offsets.clone() });
+    let offset_path = dir.path().join("offset.onnx");
+    graph.write(&offset_path).unwrap();
+    let mut session = Session::builder().unwrap().commit_from_file(&offset_path).unwrap();
+    let obs: Vec<f32> = env.actor_obs().iter().map(|x| x * 3.0).collect();
+    let outputs = session
+        .run(ort::inputs![
+            "obs" => Tensor::from_array(([rows, 2], obs)).unwrap(),
+            "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
+        ])
+        .unwrap();
+    let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
+    for (i, t) in time.iter().enumerate() {
+        let frame = (*t as i64).clamp(0, 2) as usize;
+        for k in 0..2 {
+            let want = expected[i * 2 + k] + offsets[frame * 2 + k];
+            assert!((actions[i * 2 + k] - want).abs() <= 1e-5, "row {i}, action {k}: {} ≠ {want}", actions[i * 2 + k]);
+        }
+    }
+    let mut wrong = trainer.policy_graph(Vec::new(), Vec::new());
+    wrong.action_offset = Some(TimeTable { name: "action_offset".into(), row_shape: vec![3], data: vec![0.0; 9] });
+    let e = wrong.to_bytes().unwrap_err().to_string();
+    assert!(e.contains("[3]") && e.contains("2 actions"), "{e}");
 }

@@ -38,12 +38,26 @@ pub enum RootFrame {
     Pelvis,
 }
 
+/// What an action is an offset from: each joint's PD target is `base + action_scale · a`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ActionBase {
+    /// The default pose (BeyondMimic's): the policy produces the whole motion.
+    Default,
+    /// The reference's joint positions at the frame the step is heading to: the policy learns the
+    /// correction that keeps the robot up and on the reference, starting from the feed-forward
+    /// pose. The exported graph adds the offset back, so a deployer still applies
+    /// `default + scale · a`.
+    Reference,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
     pub observations: ObservationSet,
     pub reward: RewardSet,
     pub root_frame: RootFrame,
+    pub action_base: ActionBase,
     /// Physics steps per control step (200 Hz physics, 50 Hz control).
     pub decimation: usize,
     /// Truncation: an episode ends after this long even without a failure.
@@ -73,6 +87,7 @@ impl Default for EnvConfig {
             observations: ObservationSet::Seed,
             reward: RewardSet::Seed,
             root_frame: RootFrame::Heading,
+            action_base: ActionBase::Default,
             decimation: 4,
             episode_secs: 10.0,
             seed_reward: SeedReward::default(),

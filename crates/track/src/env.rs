@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use understudy_motion::{Quat, Vec3};
 use understudy_robot::Robot;
 
-use crate::config::{EnvConfig, Push, RewardSet};
+use crate::config::{ActionBase, EnvConfig, Push, RewardSet};
 use crate::geometry::{from_rpy, projected_gravity_z};
 use crate::observation::{ObsContext, ObservationLayout};
 use crate::reference::{BodyBuffer, TrackingReference};
@@ -554,15 +554,13 @@ impl Instance {
         for (j, &index) in shared.dof_index.iter().enumerate() {
             qvel[index] = reference.joint_vel(frame)[j];
         }
-        let ctrl = self.data.ctrl_mut();
-        ctrl.copy_from_slice(&self.nominal);
-
         self.frame = frame;
         self.start_frame = frame;
         self.steps = 0;
         self.total_reward = 0.0;
         self.action.iter_mut().for_each(|a| *a = 0.0);
         self.last_action.iter_mut().for_each(|a| *a = 0.0);
+        self.set_targets(shared, frame);
         self.next_push = shared.config.randomization.push.as_ref().map(|p| self.push_delay(p.interval_secs, shared));
         self.forbidden_links = 0;
         self.undesired_bodies = 0;
@@ -582,12 +580,7 @@ impl Instance {
         for (a, &x) in self.action.iter_mut().zip(action) {
             *a = f64::from(x);
         }
-        let ctrl = self.data.ctrl_mut();
-        for (c, ((nominal, scale), a)) in
-            ctrl.iter_mut().zip(self.nominal.iter().zip(&shared.spec.action_scale).zip(&self.action))
-        {
-            *c = nominal + scale * a;
-        }
+        self.set_targets(shared, (self.frame + 1).min(shared.reference.frames() - 1));
         if let (Some(at), Some(push)) = (self.next_push, shared.config.randomization.push.as_ref())
             && self.steps >= at
         {
@@ -629,6 +622,24 @@ impl Instance {
         self.observe(shared, rows.actor, rows.critic);
         self.times.observation += started.elapsed();
         (reward, done)
+    }
+
+    /// The PD targets `base + scale · a` from the current action, the base being this instance's
+    /// nominal pose, moved by the reference's offset from the default pose at `frame` when actions
+    /// are relative to the reference.
+    fn set_targets(&mut self, shared: &Shared, frame: usize) {
+        let spec = &shared.spec;
+        let ctrl = self.data.ctrl_mut();
+        for (j, c) in ctrl.iter_mut().enumerate() {
+            *c = self.nominal[j] + spec.action_scale[j] * self.action[j];
+        }
+        if shared.config.action_base == ActionBase::Reference {
+            for (c, (r, d)) in
+                ctrl.iter_mut().zip(shared.reference.joint_pos(frame).iter().zip(&spec.default_joint_pos))
+            {
+                *c += r - d;
+            }
+        }
     }
 
     /// Adds a random velocity to the root, then recomputes the velocity-dependent quantities.

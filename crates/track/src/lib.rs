@@ -28,8 +28,8 @@ mod sampler;
 mod task;
 
 pub use config::{
-    BeyondMimicReward, EnvConfig, InitNoise, NoiseConfig, ObservationSet, Payload, Push, Randomization, RewardSet,
-    RootFrame, Sampling, SeedReward, Termination,
+    ActionBase, BeyondMimicReward, EnvConfig, InitNoise, NoiseConfig, ObservationSet, Payload, Push, Randomization,
+    RewardSet, RootFrame, Sampling, SeedReward, Termination,
 };
 pub use env::{Done, EnvSnapshot, EpisodeRecord, Failure, METRICS, PhaseTimes, TrackingEnv, Truncation};
 pub use error::TrackError;

@@ -8,7 +8,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use understudy_motion::{Fps, Quat, Vec3};
 use understudy_robot::Robot;
-use understudy_track::{Done, EnvConfig, Failure, Payload, Randomization, TrackingEnv, TrackingReference, Truncation};
+use understudy_track::{
+    ActionBase, Done, EnvConfig, Failure, Payload, Randomization, TrackingEnv, TrackingReference, Truncation,
+};
 
 fn g1() -> Robot {
     Robot::from_name("g1").unwrap_or_else(|e| panic!("{e}\nhint: {}", e.hint()))
@@ -254,6 +256,69 @@ fn the_physics_is_exactly_mj_step() {
         env.step(&action);
         assert_eq!(env.qpos(0), data.qpos(), "qpos differs after a control step");
     }
+}
+
+#[test]
+fn actions_relative_to_the_reference_set_the_next_frames_pose_as_the_targets() {
+    let robot = g1();
+    let fps = Fps::new(50.0).unwrap();
+    // The default pose with the elbows swinging at 0.8 Hz: a reference whose joints move every frame.
+    let frames = 100;
+    let defaults = robot.default_joint_pos();
+    let moving: Vec<usize> =
+        robot.joint_names().iter().enumerate().filter(|(_, n)| n.contains("elbow")).map(|(j, _)| j).collect();
+    assert_eq!(moving.len(), 2);
+    let mut joints = Vec::with_capacity(frames * 29);
+    for t in 0..frames {
+        let swing = 0.3 * (t as f64 * 0.1).sin();
+        joints.extend(defaults.iter().enumerate().map(|(j, d)| d + if moving.contains(&j) { swing } else { 0.0 }));
+    }
+    let motion = understudy_motion::RobotMotion::new(
+        fps,
+        robot.joint_names().clone(),
+        vec![robot.default_root_pos(); frames],
+        vec![robot.default_root_quat(); frames],
+        joints.clone(),
+    )
+    .unwrap();
+    let reference = Arc::new(TrackingReference::new(&robot, &motion, &[], fps).unwrap());
+    let config = quiet(EnvConfig { action_base: ActionBase::Reference, ..EnvConfig::beyond_mimic() });
+    let mut env = TrackingEnv::new(&robot, reference.clone(), config.clone(), 1).unwrap();
+    let model = robot.compile_physics_model().unwrap();
+    let mut data = MjData::new(&model);
+    let (qpos0, _) = reference_state(&robot, &reference);
+    data.qpos_mut().copy_from_slice(&qpos0);
+    data.qvel_mut().copy_from_slice(env.qvel(0));
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for t in 0..20 {
+        let action: Vec<f32> = (0..29).map(|_| rng.gen_range(-0.2..0.2)).collect();
+        for (j, joint) in robot.joints().iter().enumerate() {
+            // The nominal target, moved by the reference's offset from the default pose.
+            let offset = joints[(t + 1) * 29 + j] - joint.default_rad;
+            data.ctrl_mut()[j] = joint.default_rad + joint.action_scale * f64::from(action[j]) + offset;
+        }
+        for _ in 0..4 {
+            data.step();
+        }
+        env.step(&action);
+        assert_eq!(env.qpos(0), data.qpos(), "qpos differs after control step {t}");
+    }
+    // Zero actions follow the swing: over the first half second the elbows stay near the reference
+    // with it as the base, and miss it by about the swing itself with the default pose as the base.
+    let swing_error = |base: ActionBase| {
+        let mut env =
+            TrackingEnv::new(&robot, reference.clone(), EnvConfig { action_base: base, ..config.clone() }, 1).unwrap();
+        let mut sum = 0.0;
+        for t in 1..=25 {
+            env.step(&[0.0; 29]);
+            for &j in &moving {
+                sum += (env.qpos(0)[robot.joints()[j].qpos_index] - joints[t * 29 + j]).abs();
+            }
+        }
+        sum / (25 * moving.len()) as f64
+    };
+    let (relative, absolute) = (swing_error(ActionBase::Reference), swing_error(ActionBase::Default));
+    assert!(relative < 0.3 * absolute && absolute > 0.1, "mean swing error {relative} rad against {absolute}");
 }
 
 #[test]

@@ -1,0 +1,89 @@
+//! How long the G1 stays up on a reference motion with zero actions, from the environment's own
+//! random starts, for each action base (BeyondMimic's environment otherwise): what an untrained
+//! policy starts from.
+//!
+//! `cargo run --release -p understudy-track --example zero_action -- MOTION.npz [--envs 128]
+//! [--steps 300] [--clean]` (`--clean`: no start noise, randomization or observation noise).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use understudy_formats::mjlab_npz::{ExpectedOrder, read_mjlab_npz};
+use understudy_motion::Fps;
+use understudy_robot::Robot;
+use understudy_track::{ActionBase, EnvConfig, TrackingEnv, TrackingReference};
+
+struct Options {
+    motion: PathBuf,
+    envs: usize,
+    steps: usize,
+    clean: bool,
+}
+
+fn parse() -> Result<Options, String> {
+    let mut args = std::env::args().skip(1);
+    let mut options = Options { motion: PathBuf::new(), envs: 128, steps: 300, clean: false };
+    let number = |flag: &str, value: Option<String>| -> Result<usize, String> {
+        value.and_then(|v| v.parse().ok()).ok_or_else(|| format!("{flag} takes a whole number"))
+    };
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "--envs" => options.envs = number("--envs", args.next())?,
+            "--steps" => options.steps = number("--steps", args.next())?,
+            "--clean" => options.clean = true,
+            _ if options.motion.as_os_str().is_empty() => options.motion = PathBuf::from(arg),
+            _ => return Err(format!("unexpected argument `{arg}`")),
+        }
+    }
+    if options.motion.as_os_str().is_empty() {
+        return Err("usage: zero_action MOTION.npz [--envs 128] [--steps 300] [--clean]".into());
+    }
+    Ok(options)
+}
+
+fn run(options: &Options) -> Result<(), String> {
+    let robot = Robot::from_name("g1").map_err(|e| e.to_string())?;
+    let order = ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() };
+    let motion = read_mjlab_npz(&options.motion, order).map_err(|e| e.to_string())?.motion;
+    let control_fps = Fps::new(50.0).map_err(|e| e.to_string())?;
+    let reference = Arc::new(TrackingReference::new(&robot, &motion, &[], control_fps).map_err(|e| e.to_string())?);
+    for base in [ActionBase::Default, ActionBase::Reference] {
+        let mut config = EnvConfig { action_base: base, ..EnvConfig::beyond_mimic() };
+        if options.clean {
+            config = config.without_noise();
+        }
+        let mut env = TrackingEnv::new(&robot, reference.clone(), config, options.envs).map_err(|e| e.to_string())?;
+        let zeros = vec![0.0f32; options.envs * env.action_dim()];
+        let mut lengths = Vec::new();
+        let mut ends: BTreeMap<String, usize> = BTreeMap::new();
+        for _ in 0..options.steps {
+            env.step(&zeros);
+            for episode in env.take_finished_episodes() {
+                lengths.push(episode.length);
+                *ends.entry(format!("{:?}", episode.end)).or_default() += 1;
+            }
+        }
+        lengths.sort_unstable();
+        let quantile = |q: f64| lengths.get((q * lengths.len() as f64) as usize).copied().unwrap_or(0);
+        let mean = lengths.iter().sum::<usize>() as f64 / lengths.len().max(1) as f64;
+        println!(
+            "action base {base:?}: {} episodes, {mean:.1} steps on average (median {}, 90th percentile {}); ends {ends:?}",
+            lengths.len(),
+            quantile(0.5),
+            quantile(0.9)
+        );
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match parse().and_then(|options| run(&options)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
