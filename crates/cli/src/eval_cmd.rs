@@ -83,6 +83,8 @@ pub struct SegmentResult {
     pub end_frame: usize,
     pub success_rate: f64,
     pub errors: Errors,
+    /// Standard deviation of the body-position error over the segment's trials.
+    pub body_pos_std_m: f64,
     pub mean_steps: f64,
 }
 
@@ -209,6 +211,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
                     end_frame: clip.end,
                     success_rate: results.iter().filter(|e| e.success).count() as f64 / n,
                     errors: mean_errors(&results),
+                    body_pos_std_m: mean_and_spread(&results, |e| e.body_pos_m).1,
                     mean_steps: results.iter().map(|e| e.steps as f64).sum::<f64>() / n,
                 }
             })

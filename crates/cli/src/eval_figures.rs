@@ -140,12 +140,18 @@ fn errors(report: &EvalReport) -> Result<String, FigureError> {
         let (mean, spread) = report.mean_and_spread(f);
         ErrorBarItem { label: label.to_owned(), mean, spread }
     };
-    let items = [
+    let mut items = vec![
         stat("all bodies", |e| e.body_pos_m),
         stat("upper body", |e| e.upper_body_pos_m),
         stat("lower body", |e| e.lower_body_pos_m),
         stat("hands and feet", |e| e.end_effector_pos_m),
     ];
+    // A sequence's segments, each from its own first frame: all bodies.
+    items.extend(report.per_segment.iter().map(|g| ErrorBarItem {
+        label: format!("{} (own start)", g.name),
+        mean: g.errors.body_pos_m,
+        spread: g.body_pos_std_m,
+    }));
     let caption = format!(
         "body position error over {} episode{} (± one standard deviation){}",
         report.per_episode.len(),
