@@ -146,17 +146,24 @@ fn errors(report: &EvalReport) -> Result<String, FigureError> {
         stat("lower body", |e| e.lower_body_pos_m),
         stat("hands and feet", |e| e.end_effector_pos_m),
     ];
-    // A sequence's segments, each from its own first frame: all bodies.
-    items.extend(report.per_segment.iter().map(|g| ErrorBarItem {
-        label: format!("{} (own start)", g.name),
-        mean: g.errors.body_pos_m,
-        spread: g.body_pos_std_m,
+    // A sequence's segments, each from its own first frame: all bodies. Transitions are named
+    // `from → to`, too long for a bar; they are numbered instead.
+    let mut transitions = 0;
+    items.extend(report.per_segment.iter().map(|g| {
+        let label = if g.name.contains('→') {
+            transitions += 1;
+            format!("transition {transitions}")
+        } else {
+            g.name.clone()
+        };
+        ErrorBarItem { label, mean: g.errors.body_pos_m, spread: g.body_pos_std_m }
     }));
     let caption = format!(
-        "body position error over {} episode{} (± one standard deviation){}",
+        "body position error, {} episode{} (± 1 s.d.){}{}",
         report.per_episode.len(),
         if report.per_episode.len() == 1 { "" } else { "s" },
-        if report.payload_kg > 0.0 { format!(", {} kg payload", report.payload_kg) } else { String::new() }
+        if report.payload_kg > 0.0 { format!(", {} kg payload", report.payload_kg) } else { String::new() },
+        if report.per_segment.is_empty() { "" } else { "; segments from their own starts" }
     );
     error_bars(&caption, "m", &items)
 }
