@@ -109,6 +109,9 @@ impl Default for TrackerOptions {
 /// Frames a person must be gone before someone found anywhere may continue the track (1 s at 30 fps).
 const TAKE_OVER_FRAMES: usize = 30;
 
+/// How much larger than the last sure find's crop a doubtful find's crop may be.
+const DOUBTFUL_GROWTH: f64 = 1.15;
+
 /// Frames in a row with full human proportions after which a track is confirmed and held to the
 /// looser ones (a fractal passes the full test on a frame now and then, never on three in a row).
 const CONFIRM_FRAMES: usize = 3;
@@ -127,6 +130,8 @@ pub struct Tracker<'m> {
     /// Per frame: the crop centre's motion (pixels) and turn (radians), smoothed.
     velocity: [f64; 2],
     turn_rate: f64,
+    /// The crop size of the last find at or above the unconfirmed presence threshold.
+    sure_size: Option<f64>,
     crop: Vec<f32>,
     inferences: usize,
     crop_secs: f64,
@@ -160,6 +165,7 @@ impl<'m> Tracker<'m> {
             options,
             next: None,
             last_seen: None,
+            sure_size: None,
             lost_for: 0,
             confirmed: 0,
             velocity: [0.0; 2],
@@ -305,8 +311,22 @@ impl<'m> Tracker<'m> {
         if self.confirmed < CONFIRM_FRAMES {
             self.confirmed = if found.has_human_proportions() { self.confirmed + 1 } else { 0 };
         }
-        let next = found.next_roi();
-        if let (Some(seen), 0) = (self.last_seen, self.lost_for) {
+        let mut next = found.next_roi();
+        // A doubtful find (below the unconfirmed threshold) neither grows the crop past the last
+        // sure one by more than DOUBTFUL_GROWTH nor steers the prediction: mid-flip, doubtful
+        // finds in enlarged nearby crops otherwise grew the Sports2D crop from 533 to 1,512 px in
+        // seven frames, until it held the woman walking past as well.
+        let doubtful = found.presence < self.options.presence_threshold;
+        if doubtful {
+            if let Some(sure) = self.sure_size {
+                next.size = next.size.min(sure * DOUBTFUL_GROWTH);
+            }
+        } else {
+            self.sure_size = Some(next.size);
+        }
+        if doubtful {
+            (self.velocity, self.turn_rate) = ([0.0; 2], 0.0);
+        } else if let (Some(seen), 0) = (self.last_seen, self.lost_for) {
             // Smoothed centre velocity and turn rate, for the next prediction.
             let turn = (next.rotation - seen.rotation + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
                 - std::f64::consts::PI;

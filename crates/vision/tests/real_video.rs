@@ -103,9 +103,6 @@ fn pose2sim_extraction_retargets_to_the_g1_within_the_quality_limits() {
 }
 
 #[test]
-#[ignore = "fails on this AMD EPYC machine: ONNX Runtime's lite outputs differ from the earlier machines' enough \
-            that, after the flip, the track jumps onto the woman at frame 176 (372 model runs, 227 of 230 frames \
-            found); it passed there. Keeping a person's identity through the flip is open work (issue 7)"]
 fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
     // A man stands on a box, flips off it and runs right, behind a tree; a woman walks right to
     // left in front of the box meanwhile (her hips at x < 520 px from frame 150 on, his at > 700).
