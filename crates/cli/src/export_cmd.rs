@@ -26,7 +26,7 @@ fn reference_action_offset(reference: &TrackingReference, spec: &TaskSpec) -> Ti
     let frames = reference.frames();
     let mut data = Vec::with_capacity(frames * spec.joint_count);
     for t in 0..frames {
-        let target = reference.joint_pos((t + 1).min(frames - 1));
+        let target = reference.joint_pos(reference.next_frame(t));
         let defaults = spec.default_joint_pos.iter().zip(&spec.action_scale);
         data.extend(target.iter().zip(defaults).map(|(q, (d, scale))| ((q - d) / scale) as f32));
     }

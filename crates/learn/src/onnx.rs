@@ -41,6 +41,15 @@ impl TimeTable {
     }
 }
 
+/// `table` as a constant of `frames` rows and a Gather of its row at `time.index` into `output`.
+fn gather_row(graph: &mut GraphProto, table: &TimeTable, frames: usize, output: &str) {
+    let constant = format!("table.{}", table.name);
+    let mut dims = vec![frames];
+    dims.extend(&table.row_shape);
+    graph.initializer.push(float_tensor(&constant, &dims, &table.data));
+    graph.node.push(node("Gather", &[&constant, "time.index"], output, vec![int_attribute("axis", 0)]));
+}
+
 /// Everything an exported policy holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolicyGraph {
@@ -119,28 +128,13 @@ impl PolicyGraph {
             graph.node.push(node("Max", &["time.row", "time.first"], "time.above", vec![]));
             graph.node.push(node("Min", &["time.above", "time.last"], "time.index", vec![]));
             for table in &self.tables {
-                let constant = format!("table.{}", table.name);
-                let mut dims = vec![frames];
-                dims.extend(&table.row_shape);
-                graph.initializer.push(float_tensor(&constant, &dims, &table.data));
-                graph.node.push(node(
-                    "Gather",
-                    &[&constant, "time.index"],
-                    &table.name,
-                    vec![int_attribute("axis", 0)],
-                ));
+                gather_row(&mut graph, table, frames, &table.name);
                 let mut out_dims = vec![None];
                 out_dims.extend(table.row_shape.iter().map(|&d| Some(d)));
                 graph.output.push(value_info(&table.name, DataType::FLOAT, &out_dims));
             }
             if let Some(offset) = &self.action_offset {
-                graph.initializer.push(float_tensor(
-                    "table.action_offset",
-                    &[frames, self.actor.outputs()],
-                    &offset.data,
-                ));
-                let gather = vec![int_attribute("axis", 0)];
-                graph.node.push(node("Gather", &["table.action_offset", "time.index"], "actions.offset", gather));
+                gather_row(&mut graph, offset, frames, "actions.offset");
                 graph.node.push(node("Add", &["actions.policy", "actions.offset"], "actions", vec![]));
             }
         }

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use understudy_formats::mjlab_npz::{ExpectedOrder, read_mjlab_npz};
 use understudy_motion::Fps;
 use understudy_robot::Robot;
-use understudy_track::{ActionBase, EnvConfig, TrackingEnv, TrackingReference};
+use understudy_track::{ActionBase, EnvConfig, TaskSpec, TrackingEnv, TrackingReference};
 
 struct Options {
     motion: PathBuf,
@@ -47,7 +47,9 @@ fn run(options: &Options) -> Result<(), String> {
     let robot = Robot::from_name("g1").map_err(|e| e.to_string())?;
     let order = ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() };
     let motion = read_mjlab_npz(&options.motion, order).map_err(|e| e.to_string())?.motion;
-    let control_fps = Fps::new(50.0).map_err(|e| e.to_string())?;
+    // The environment's control rate, as its task derives it from the robot's timestep.
+    let control_dt = TaskSpec::new(&robot, &EnvConfig::beyond_mimic()).map_err(|e| e.to_string())?.control_dt;
+    let control_fps = Fps::new(1.0 / control_dt).map_err(|e| e.to_string())?;
     let reference = Arc::new(TrackingReference::new(&robot, &motion, &[], control_fps).map_err(|e| e.to_string())?);
     for base in [ActionBase::Default, ActionBase::Reference] {
         let mut config = EnvConfig { action_base: base, ..EnvConfig::beyond_mimic() };

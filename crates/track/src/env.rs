@@ -580,7 +580,7 @@ impl Instance {
         for (a, &x) in self.action.iter_mut().zip(action) {
             *a = f64::from(x);
         }
-        self.set_targets(shared, (self.frame + 1).min(shared.reference.frames() - 1));
+        self.set_targets(shared, shared.reference.next_frame(self.frame));
         if let (Some(at), Some(push)) = (self.next_push, shared.config.randomization.push.as_ref())
             && self.steps >= at
         {

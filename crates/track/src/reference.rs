@@ -129,6 +129,11 @@ impl TrackingReference {
         self.motion.frames()
     }
 
+    /// The frame a control step taken at `frame` heads to (the last frame heads to itself).
+    pub fn next_frame(&self, frame: usize) -> usize {
+        (frame + 1).min(self.frames() - 1)
+    }
+
     pub fn motion(&self) -> &RobotMotion {
         &self.motion
     }

@@ -316,17 +316,13 @@ impl<'m> Tracker<'m> {
         // sure one by more than DOUBTFUL_GROWTH nor steers the prediction: mid-flip, doubtful
         // finds in enlarged nearby crops otherwise grew the Sports2D crop from 533 to 1,512 px in
         // seven frames, until it held the woman walking past as well.
-        let doubtful = found.presence < self.options.presence_threshold;
-        if doubtful {
-            if let Some(sure) = self.sure_size {
-                next.size = next.size.min(sure * DOUBTFUL_GROWTH);
-            }
-        } else {
+        let sure = found.presence >= self.options.presence_threshold;
+        if sure {
             self.sure_size = Some(next.size);
+        } else if let Some(sure_size) = self.sure_size {
+            next.size = next.size.min(sure_size * DOUBTFUL_GROWTH);
         }
-        if doubtful {
-            (self.velocity, self.turn_rate) = ([0.0; 2], 0.0);
-        } else if let (Some(seen), 0) = (self.last_seen, self.lost_for) {
+        if let (true, Some(seen), 0) = (sure, self.last_seen, self.lost_for) {
             // Smoothed centre velocity and turn rate, for the next prediction.
             let turn = (next.rotation - seen.rotation + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
                 - std::f64::consts::PI;
