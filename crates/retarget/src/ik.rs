@@ -62,6 +62,13 @@ pub struct IkConfig {
     /// Fraction of each motor's velocity limit the motion may use (1.0 = the full limit).
     #[serde(default = "IkConfig::default_velocity_limit_fraction")]
     pub velocity_limit_fraction: f64,
+    /// Fraction of each joint's range, about its middle, the motion may use; `None`: the robot's
+    /// `soft_limit_fraction` (0.9 on the G1), the range the tracking reward does not penalize, so
+    /// a policy following the reference is not paid less for it. At the full range the CMU
+    /// pick-up's right shoulder yaw sat 0.22 rad past the soft limit on average, and the penalty
+    /// (−10 · excess · dt) took the whole tracking reward of every step.
+    #[serde(default)]
+    pub position_limit_fraction: Option<f64>,
     /// Weight `w_s` of the change of joint velocity between frames, per (rad/s)² (0: none). See
     /// the module docs.
     #[serde(default)]
@@ -90,6 +97,7 @@ impl Default for IkConfig {
             max_iterations: Self::default_max_iterations(),
             min_relative_improvement: Self::default_min_relative_improvement(),
             velocity_limit_fraction: Self::default_velocity_limit_fraction(),
+            position_limit_fraction: None,
             smoothing: 0.0,
         }
     }
@@ -297,9 +305,11 @@ impl<'r> IkSolver<'r> {
 
     /// Fills the step bounds for the current `qpos`.
     fn window(&mut self, qpos: &[f64], previous: Option<(&[f64], f64)>) {
+        let fraction = self.config.position_limit_fraction.unwrap_or(self.robot.config().actuation.soft_limit_fraction);
         for joint in self.robot.joints() {
             let q = qpos[joint.qpos_index];
-            let (mut lo, mut hi) = (joint.range_rad[0] - q, joint.range_rad[1] - q);
+            let [low, high] = joint.soft_range(fraction);
+            let (mut lo, mut hi) = (low - q, high - q);
             if let Some((prev, dt)) = previous {
                 let reach = joint.velocity_limit_rad_per_sec * self.config.velocity_limit_fraction * dt;
                 let p = prev[joint.qpos_index];

@@ -74,8 +74,12 @@ fn warm_started_tracking_of_a_smooth_trajectory_is_exact() {
     let default = robot.default_joint_pos();
     let pose_at = |t: f64| -> Vec<f64> {
         let swing = |j: usize| 0.3 * (1.5 * t + j as f64).sin() * (t / 2.0).min(1.0);
-        let within =
-            |j: usize, q: f64| q.clamp(robot.joints()[j].range_rad[0] + 0.01, robot.joints()[j].range_rad[1] - 0.01);
+        // Inside the soft limits, the part of each range the IK uses by default.
+        let fraction = robot.config().actuation.soft_limit_fraction;
+        let within = |j: usize, q: f64| {
+            let [low, high] = robot.joints()[j].soft_range(fraction);
+            q.clamp(low + 0.01, high - 0.01)
+        };
         default.iter().enumerate().map(|(j, d)| within(j, d + swing(j))).collect()
     };
     let mut qpos = qpos_of(&robot, robot.default_root_pos(), robot.default_root_quat(), &default);
@@ -97,9 +101,12 @@ fn warm_started_tracking_of_a_smooth_trajectory_is_exact() {
 
 /// Tracks targets far beyond reach that jump every frame, checking every frame's joints against
 /// their position and velocity limits.
-fn track_jumping_targets(robot: &Robot, smoothing: f64) {
+fn track_jumping_targets(robot: &Robot, smoothing: f64, position_limit_fraction: Option<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut solver = IkSolver::new(robot, IkConfig { smoothing, ..IkConfig::default() });
+    let mut solver = IkSolver::new(robot, IkConfig { smoothing, position_limit_fraction, ..IkConfig::default() });
+    let fraction = position_limit_fraction.unwrap_or(robot.config().actuation.soft_limit_fraction);
+    // How close the joints came to the edges of the allowed part of their ranges.
+    let mut closest = f64::INFINITY;
     let dt = 1.0 / 30.0;
     let mut qpos = qpos_of(robot, robot.default_root_pos(), robot.default_root_quat(), &robot.default_joint_pos());
     let mut history: Vec<Vec<f64>> = vec![qpos.clone()];
@@ -130,7 +137,9 @@ fn track_jumping_targets(robot: &Robot, smoothing: f64) {
         solver.solve(&mut qpos, (frame > 0).then_some((&previous[..], dt)), &targets);
         for j in robot.joints() {
             let q = qpos[j.qpos_index];
-            assert!(q >= j.range_rad[0] - 1e-12 && q <= j.range_rad[1] + 1e-12, "frame {frame}: {} at {q}", j.name);
+            let [low, high] = j.soft_range(fraction);
+            assert!(q >= low - 1e-12 && q <= high + 1e-12, "frame {frame}: {} at {q} outside [{low}, {high}]", j.name);
+            closest = closest.min((q - low).min(high - q));
             if frame > 0 {
                 let speed = (q - previous[j.qpos_index]).abs() / dt;
                 assert!(
@@ -143,12 +152,17 @@ fn track_jumping_targets(robot: &Robot, smoothing: f64) {
         previous.copy_from_slice(&qpos);
         history.push(qpos.clone());
     }
+    // The unreachable targets drive joints onto those edges: the bound is what stops them.
+    assert!(closest < 1e-9, "no joint reached its limit (closest {closest} rad)");
 }
 
 #[test]
 fn limits_hold_for_unreachable_and_jumping_targets() {
-    track_jumping_targets(&g1(), 0.0);
-    track_jumping_targets(&g1(), 1e-4);
+    // By default within the robot's soft limits (those the tracking reward does not penalize);
+    // the full range when asked.
+    track_jumping_targets(&g1(), 0.0, None);
+    track_jumping_targets(&g1(), 1e-4, None);
+    track_jumping_targets(&g1(), 1e-4, Some(1.0));
 }
 
 /// Tracks a standing pose whose hand, foot and head targets jitter by up to 2 cm every frame (as

@@ -17,7 +17,7 @@ fn every_shared_clip_retargets_within_limits() {
         let result = retarget(&robot, &map, &preset, &human).unwrap_or_else(|e| panic!("{name}: {e}"));
         let r = &result.report;
         eprintln!(
-            "{name:<40} {:>5} fr {:>4} fps {:<13} margin {:>6.3} speed/limit {:>5.2} kp err {:.3}/{:.3} m pen {:.4} contact {:.2} slide {:.3} m/s float {:.3} m it {:.1} held {}",
+            "{name:<40} {:>5} fr {:>4} fps {:<13} margin {:>6.3} speed/limit {:>5.2} kp err {:.3}/{:.3} m pen {:.4} contact {:.2} slide {:.3} m/s float {:.3} m it {:.1} held {} p99 acc {:.0} rad/s²",
             r.frames,
             r.fps,
             r.preset,
@@ -30,7 +30,8 @@ fn every_shared_clip_retargets_within_limits() {
             r.feet.foot_slide_median_m_per_sec,
             r.feet.foot_float_median_m,
             r.ik_iterations_per_frame,
-            r.collision_held_frames
+            r.collision_held_frames,
+            r.joints.p99_joint_acc_rad_per_sec2
         );
         assert_eq!(result.motion.frames(), human.frames(), "{name}");
         assert!(r.joints.joint_limit_margin_rad >= -1e-9, "{name}: {} outside its range", r.joints.tightest_joint);
@@ -54,10 +55,12 @@ fn every_shared_clip_retargets_within_limits() {
             assert!(r.collision_held_frames * 100 <= r.frames, "{name}: {} frames held", r.collision_held_frames);
             // No joint-speed spikes: without the IK's smoothing the p99 joint acceleration on these
             // clips reached 770–8,880 rad/s² (chatter between the velocity limits); with it,
-            // 100–860, the most on the 120 Hz Xsens boxing clip, whose punches the arms follow
-            // since the bone targets (GMR's method: 845 on the same clip).
+            // 100–860 over the full joint ranges, the most on the 120 Hz Xsens boxing clip, whose
+            // punches the arms follow since the bone targets (GMR's method: 845 on the same clip).
+            // Within the soft limits the IK keeps by default (90 % of each range), joints stop at
+            // a limit sooner and more often: 103–1,076 (Xsens boxing 857 → 1,076, walk4 101 → 235).
             assert!(
-                r.joints.p99_joint_acc_rad_per_sec2 <= 1000.0,
+                r.joints.p99_joint_acc_rad_per_sec2 <= 1100.0,
                 "{name}: p99 joint acceleration {} rad/s²",
                 r.joints.p99_joint_acc_rad_per_sec2
             );

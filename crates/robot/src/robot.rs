@@ -55,6 +55,14 @@ impl RobotJoint {
         (self.range_rad[0] - q).max(q - self.range_rad[1])
     }
 
+    /// The range shrunk about its middle to `fraction` of its width (the tracking reward's soft
+    /// limits: `[actuation] soft_limit_fraction`).
+    pub fn soft_range(&self, fraction: f64) -> [f64; 2] {
+        let mid = 0.5 * (self.range_rad[0] + self.range_rad[1]);
+        let half = 0.5 * (self.range_rad[1] - self.range_rad[0]) * fraction;
+        [mid - half, mid + half]
+    }
+
     /// Whether `q` is within the range, up to [`STORAGE_TOLERANCE_RAD`].
     pub fn within_range(&self, q: f64) -> bool {
         self.limit_excess(q) <= STORAGE_TOLERANCE_RAD

@@ -65,14 +65,7 @@ impl TaskSpec {
             tracked,
             root_frame: config.root_frame,
             joint_range: joints.iter().map(|j| j.range_rad).collect(),
-            soft_joint_range: joints
-                .iter()
-                .map(|j| {
-                    let mid = 0.5 * (j.range_rad[0] + j.range_rad[1]);
-                    let half = 0.5 * (j.range_rad[1] - j.range_rad[0]) * fraction;
-                    [mid - half, mid + half]
-                })
-                .collect(),
+            soft_joint_range: joints.iter().map(|j| j.soft_range(fraction)).collect(),
             default_joint_pos: robot.default_joint_pos(),
             action_scale: joints.iter().map(|j| j.action_scale).collect(),
             control_dt: robot.config().sim.timestep_secs * config.decimation as f64,
