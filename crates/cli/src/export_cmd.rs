@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use understudy_learn::VecEnv;
 use understudy_learn::onnx::TimeTable;
-use understudy_track::{ActionBase, ObservationSet, TaskSpec, TrackingReference};
+use understudy_track::{ActionBase, ObservationSet, TaskSpec, TrackingEnv, TrackingReference};
 
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{Run, control_fps, load_motion, sha256_file, tracking_env};
@@ -19,18 +19,16 @@ fn list<T: std::fmt::Display>(items: impl IntoIterator<Item = T>) -> String {
     items.into_iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",")
 }
 
-/// For a policy acting relative to the reference: per observed step `t`, the actions that put the
-/// PD targets on the reference pose the environment steered to, `(reference(t + 1) − default) /
-/// scale`, so the graph's `actions` keep the deployer's `default + scale · a` meaning.
-fn reference_action_offset(reference: &TrackingReference, spec: &TaskSpec) -> TimeTable {
-    let frames = reference.frames();
-    let mut data = Vec::with_capacity(frames * spec.joint_count);
-    for t in 0..frames {
-        let target = reference.joint_pos(reference.next_frame(t));
-        let defaults = spec.default_joint_pos.iter().zip(&spec.action_scale);
-        data.extend(target.iter().zip(defaults).map(|(q, (d, scale))| ((q - d) / scale) as f32));
+/// Per time step, the action base's offset from the default pose at the frame the step heads to,
+/// in action units: what the graph adds so a deployer's `default + scale · a` gives the trained
+/// targets. `None` for the default base.
+fn action_offset(env: &TrackingEnv, reference: &TrackingReference, spec: &TaskSpec) -> Option<TimeTable> {
+    let mut data = Vec::with_capacity(reference.frames() * spec.joint_count);
+    for t in 0..reference.frames() {
+        let offset = env.action_base_offset(reference.next_frame(t))?;
+        data.extend(offset.iter().zip(&spec.action_scale).map(|(o, scale)| (o / scale) as f32));
     }
-    TimeTable { name: "action_offset".into(), row_shape: vec![spec.joint_count], data }
+    Some(TimeTable { name: "action_offset".into(), row_shape: vec![spec.joint_count], data })
 }
 
 pub fn run(run_dir: &Path, output: &Path) -> Outcome {
@@ -103,9 +101,14 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
         ("training_iteration".into(), iteration.to_string()),
     ];
     let mut graph = trainer.policy_graph(tables, metadata);
-    if run.env_config.action_base == ActionBase::Reference {
-        graph.action_offset = Some(reference_action_offset(&reference, spec));
-        graph.metadata.push(("action_base".into(), "reference (added inside the graph)".into()));
+    graph.action_offset = action_offset(&env.env, &reference, spec);
+    let base = match run.env_config.action_base {
+        ActionBase::Default => None,
+        ActionBase::Reference => Some("reference"),
+        ActionBase::Feedforward => Some("feedforward"),
+    };
+    if let Some(base) = base {
+        graph.metadata.push(("action_base".into(), format!("{base} (added inside the graph)")));
     }
     graph.write(output)?;
     println!(

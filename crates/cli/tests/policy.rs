@@ -12,6 +12,7 @@ use rand::{Rng, SeedableRng};
 use understudy_formats::mjlab_npz::{ExpectedOrder, read_mjlab_npz};
 use understudy_learn::{PpoConfig, TchActorCritic, Trainer};
 use understudy_robot::Robot;
+use understudy_track::{ActionBase, TrackingReference, action_base_offsets};
 
 /// Loads ONNX Runtime once for this test binary (its tests run in parallel).
 fn init_onnx_runtime() {
@@ -271,61 +272,79 @@ fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
 
 #[test]
 fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_to_the_default_pose() {
-    let dir = tempfile::tempdir().unwrap();
-    let motion = dir.path().join("wave.npz");
-    ok(&["convert", s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/g1_wave.toml")), "-o", s(&motion)]);
-    let env_config = dir.path().join("env.toml");
-    std::fs::write(&env_config, "observations = \"beyondmimic\"\naction_base = \"reference\"\n").unwrap();
-    let ppo = dir.path().join("ppo.toml");
-    std::fs::write(&ppo, "steps_per_env = 4\nepochs = 1\nminibatches = 2\nactor_hidden = [32]\ncritic_hidden = [32]\n")
+    for (base, action_base) in [("reference", ActionBase::Reference), ("feedforward", ActionBase::Feedforward)] {
+        let dir = tempfile::tempdir().unwrap();
+        let motion = dir.path().join("wave.npz");
+        ok(&[
+            "convert",
+            s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/g1_wave.toml")),
+            "-o",
+            s(&motion),
+        ]);
+        let env_config = dir.path().join("env.toml");
+        std::fs::write(&env_config, format!("observations = \"beyondmimic\"\naction_base = \"{base}\"\n")).unwrap();
+        let ppo = dir.path().join("ppo.toml");
+        std::fs::write(
+            &ppo,
+            "steps_per_env = 4\nepochs = 1\nminibatches = 2\nactor_hidden = [32]\ncritic_hidden = [32]\n",
+        )
         .unwrap();
-    let run = dir.path().join("run");
-    ok(&[
-        "train",
-        s(&motion),
-        "-o",
-        s(&run),
-        "--envs",
-        "2",
-        "--iterations",
-        "1",
-        "--threads",
-        "1",
-        "--env-config",
-        s(&env_config),
-        "--ppo-config",
-        s(&ppo),
-    ]);
-    let onnx = dir.path().join("policy.onnx");
-    ok(&["export", s(&run), "-o", s(&onnx)]);
+        let run = dir.path().join("run");
+        ok(&[
+            "train",
+            s(&motion),
+            "-o",
+            s(&run),
+            "--envs",
+            "2",
+            "--iterations",
+            "1",
+            "--threads",
+            "1",
+            "--env-config",
+            s(&env_config),
+            "--ppo-config",
+            s(&ppo),
+        ]);
+        let onnx = dir.path().join("policy.onnx");
+        ok(&["export", s(&run), "-o", s(&onnx)]);
 
-    init_onnx_runtime();
-    let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
-    let meta = session.metadata().unwrap();
-    assert!(meta.custom("action_base").unwrap().unwrap().starts_with("reference"));
-    drop(meta);
-    let rows = 4;
-    let (obs, policy) = policy_on_random_observations(&run, 1, (160, 286), rows, 3);
-    let robot = Robot::from_name("g1").unwrap();
-    let reference =
-        read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
-    let frames = reference.motion.frames();
-    let time: Vec<f32> = vec![0.0, 10.0, (frames - 2) as f32, (frames - 1) as f32];
-    let outputs = session
-        .run(ort::inputs![
-            "obs" => Tensor::from_array(([rows, 160], obs)).unwrap(),
-            "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
-        ])
-        .unwrap();
-    let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
-    // A deployer's target, default + scale · action, is the environment's: the reference at the
-    // step the policy steers to, plus scale times the network's output.
-    for (row, &t) in time.iter().enumerate() {
-        let next = reference.motion.joint_pos_at((t as usize + 1).min(frames - 1));
-        for (j, joint) in robot.joints().iter().enumerate() {
-            let deployed = joint.default_rad + joint.action_scale * f64::from(actions[row * 29 + j]);
-            let trained = next[j] + joint.action_scale * f64::from(policy[row * 29 + j]);
-            assert!((deployed - trained).abs() < 1e-5, "step {t}, joint {j}: {deployed} ≠ {trained}");
+        init_onnx_runtime();
+        let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
+        let meta = session.metadata().unwrap();
+        assert!(meta.custom("action_base").unwrap().unwrap().starts_with(base));
+        drop(meta);
+        let rows = 4;
+        let (obs, policy) = policy_on_random_observations(&run, 1, (160, 286), rows, 3);
+        let robot = Robot::from_name("g1").unwrap();
+        let reference =
+            read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
+        let frames = reference.motion.frames();
+        let tracking = TrackingReference::new(&robot, &reference.motion, &[], reference.motion.fps()).unwrap();
+        let offsets = action_base_offsets(&robot, &tracking, action_base).unwrap();
+        let time: Vec<f32> = vec![0.0, 10.0, (frames - 2) as f32, (frames - 1) as f32];
+        let outputs = session
+            .run(ort::inputs![
+                "obs" => Tensor::from_array(([rows, 160], obs)).unwrap(),
+                "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
+            ])
+            .unwrap();
+        let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
+        // A deployer's target, default + scale · action, is the environment's: the action base at
+        // the step the policy steers to (the reference pose, plus the feed-forward), plus scale
+        // times the network's output.
+        for (row, &t) in time.iter().enumerate() {
+            let next = (t as usize + 1).min(frames - 1);
+            let pose = reference.motion.joint_pos_at(next);
+            for (j, joint) in robot.joints().iter().enumerate() {
+                let offset = offsets[next * 29 + j];
+                if action_base == ActionBase::Reference {
+                    assert!((joint.default_rad + offset - pose[j]).abs() < 1e-12);
+                }
+                let deployed = joint.default_rad + joint.action_scale * f64::from(actions[row * 29 + j]);
+                let trained = joint.default_rad + offset + joint.action_scale * f64::from(policy[row * 29 + j]);
+                assert!((deployed - trained).abs() < 1e-5, "{base}, step {t}, joint {j}: {deployed} ≠ {trained}");
+            }
         }
     }
 }

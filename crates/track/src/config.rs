@@ -49,6 +49,14 @@ pub enum ActionBase {
     /// pose. The exported graph adds the offset back, so a deployer still applies
     /// `default + scale · a`.
     Reference,
+    /// The reference base plus what the PD controllers need to follow it: each joint's reference
+    /// velocity times `kd / kp` (the controllers damp toward zero velocity, so a moving joint
+    /// otherwise lags by `kd / kp · q̇`, 0.064 s on every G1 joint: 0.6 rad in a 10 rad/s punch),
+    /// and for joints that carry no foot, gravity's torque on what they carry at the reference pose
+    /// over `kp` (the G1's waist pitch holds the leaning torso of the boxing clip with up to 31 N·m
+    /// on 28.5 N·m/rad: 1.1 rad of sag otherwise). What the legs hold depends on how the weight is
+    /// shared between the feet, so that stays the policy's.
+    Feedforward,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

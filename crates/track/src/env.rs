@@ -21,7 +21,8 @@ use rayon::prelude::*;
 use understudy_motion::{Quat, Vec3};
 use understudy_robot::Robot;
 
-use crate::config::{ActionBase, EnvConfig, Push, RewardSet};
+use crate::action_base::action_base_offsets;
+use crate::config::{EnvConfig, Push, RewardSet};
 use crate::geometry::{from_rpy, projected_gravity_z};
 use crate::observation::{ObsContext, ObservationLayout};
 use crate::reference::{BodyBuffer, TrackingReference};
@@ -112,6 +113,17 @@ struct Shared {
     /// Bodies whose contacts BeyondMimic's penalty ignores.
     exempt: Vec<bool>,
     max_steps: usize,
+    /// `frames × joints`: the PD targets' offset from the default pose under the action base
+    /// ([`action_base_offsets`]); `None` for the default base.
+    base_offset: Option<Vec<f64>>,
+}
+
+impl Shared {
+    /// The `base_offset` table's row for reference frame `frame`.
+    fn base_offset(&self, frame: usize) -> Option<&[f64]> {
+        let n = self.spec.joint_count;
+        self.base_offset.as_deref().map(|table| &table[frame * n..(frame + 1) * n])
+    }
 }
 
 struct Instance {
@@ -198,6 +210,7 @@ impl TrackingEnv {
         let base = robot.compile_physics_model()?;
         let models = randomize::instance_models(robot, &base, &config, num_envs)?;
         let joints = robot.joints();
+        let base_offset = action_base_offsets(robot, &reference, config.action_base);
         let shared = Shared {
             qpos_index: joints.iter().map(|j| j.qpos_index).collect(),
             dof_index: joints.iter().map(|j| j.dof_index).collect(),
@@ -209,6 +222,7 @@ impl TrackingEnv {
             forbidden,
             exempt,
             max_steps,
+            base_offset,
         };
         let j = shared.spec.joint_count;
         let instances: Vec<Instance> = models
@@ -295,6 +309,12 @@ impl TrackingEnv {
 
     pub fn config(&self) -> &EnvConfig {
         &self.shared.config
+    }
+
+    /// The PD targets' offset from the default pose at reference frame `frame` under the action
+    /// base (radians per joint); `None` for the default base.
+    pub fn action_base_offset(&self, frame: usize) -> Option<&[f64]> {
+        self.shared.base_offset(frame)
     }
 
     pub fn spec(&self) -> &TaskSpec {
@@ -625,19 +645,16 @@ impl Instance {
     }
 
     /// The PD targets `base + scale · a` from the current action, the base being this instance's
-    /// nominal pose, moved by the reference's offset from the default pose at `frame` when actions
-    /// are relative to the reference.
+    /// nominal pose, moved by the action base's offset from the default pose at `frame`.
     fn set_targets(&mut self, shared: &Shared, frame: usize) {
         let spec = &shared.spec;
         let ctrl = self.data.ctrl_mut();
         for (j, c) in ctrl.iter_mut().enumerate() {
             *c = self.nominal[j] + spec.action_scale[j] * self.action[j];
         }
-        if shared.config.action_base == ActionBase::Reference {
-            for (c, (r, d)) in
-                ctrl.iter_mut().zip(shared.reference.joint_pos(frame).iter().zip(&spec.default_joint_pos))
-            {
-                *c += r - d;
+        if let Some(offsets) = shared.base_offset(frame) {
+            for (c, offset) in ctrl.iter_mut().zip(offsets) {
+                *c += offset;
             }
         }
     }

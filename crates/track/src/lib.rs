@@ -4,7 +4,8 @@
 //! * [`TrackingReference`] — a robot motion (or stitched sequence) at the control rate, with every
 //!   body's pose and velocity derived once.
 //! * [`TrackingEnv`] — N instances stepped in parallel (rayon): PD position targets
-//!   `nominal + scale · action`, `decimation` physics steps per control step, the seed paper's or
+//!   `nominal + scale · action` (plus the reference's pose and feed-forward under an
+//!   [`ActionBase`] other than the default), `decimation` physics steps per control step, the seed paper's or
 //!   BeyondMimic's observations and rewards ([`EnvConfig`]), reference state initialization,
 //!   failure-adaptive start sampling, termination vs truncation ([`Done`]), domain randomization,
 //!   payloads, and reset-and-count of diverged instances.
@@ -15,6 +16,7 @@
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
+mod action_base;
 pub mod bench;
 mod config;
 mod env;
@@ -27,6 +29,7 @@ pub mod reward;
 mod sampler;
 mod task;
 
+pub use action_base::action_base_offsets;
 pub use config::{
     ActionBase, BeyondMimicReward, EnvConfig, InitNoise, NoiseConfig, ObservationSet, Payload, Push, Randomization,
     RewardSet, RootFrame, Sampling, SeedReward, Termination,

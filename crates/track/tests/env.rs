@@ -10,6 +10,7 @@ use understudy_motion::{Fps, Quat, Vec3};
 use understudy_robot::Robot;
 use understudy_track::{
     ActionBase, Done, EnvConfig, Failure, Payload, Randomization, TrackingEnv, TrackingReference, Truncation,
+    action_base_offsets,
 };
 
 fn g1() -> Robot {
@@ -258,11 +259,10 @@ fn the_physics_is_exactly_mj_step() {
     }
 }
 
-#[test]
-fn actions_relative_to_the_reference_set_the_next_frames_pose_as_the_targets() {
-    let robot = g1();
+/// The default pose with the elbows swinging at 0.8 Hz for 2 s at 50 fps: a reference whose joints
+/// move every frame. Also its joint positions (`frames × 29`) and the two elbows' indices.
+fn swinging_elbows(robot: &Robot) -> (Arc<TrackingReference>, Vec<f64>, Vec<usize>) {
     let fps = Fps::new(50.0).unwrap();
-    // The default pose with the elbows swinging at 0.8 Hz: a reference whose joints move every frame.
     let frames = 100;
     let defaults = robot.default_joint_pos();
     let moving: Vec<usize> =
@@ -281,42 +281,69 @@ fn actions_relative_to_the_reference_set_the_next_frames_pose_as_the_targets() {
         joints.clone(),
     )
     .unwrap();
-    let reference = Arc::new(TrackingReference::new(&robot, &motion, &[], fps).unwrap());
-    let config = quiet(EnvConfig { action_base: ActionBase::Reference, ..EnvConfig::beyond_mimic() });
-    let mut env = TrackingEnv::new(&robot, reference.clone(), config.clone(), 1).unwrap();
+    (Arc::new(TrackingReference::new(robot, &motion, &[], fps).unwrap()), joints, moving)
+}
+
+/// Twenty control steps of random actions under `base`: the environment's physics is raw
+/// `mj_step` with the targets `default + scale · a + offset(t, joint)`, bit for bit.
+fn physics_is_mj_step_with_targets(
+    robot: &Robot,
+    reference: &Arc<TrackingReference>,
+    base: ActionBase,
+    offset: impl Fn(usize, usize) -> f64,
+) {
+    let config = quiet(EnvConfig { action_base: base, ..EnvConfig::beyond_mimic() });
+    let mut env = TrackingEnv::new(robot, reference.clone(), config, 1).unwrap();
     let model = robot.compile_physics_model().unwrap();
     let mut data = MjData::new(&model);
-    let (qpos0, _) = reference_state(&robot, &reference);
+    let (qpos0, _) = reference_state(robot, reference);
     data.qpos_mut().copy_from_slice(&qpos0);
     data.qvel_mut().copy_from_slice(env.qvel(0));
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for t in 0..20 {
         let action: Vec<f32> = (0..29).map(|_| rng.gen_range(-0.2..0.2)).collect();
         for (j, joint) in robot.joints().iter().enumerate() {
-            // The nominal target, moved by the reference's offset from the default pose.
-            let offset = joints[(t + 1) * 29 + j] - joint.default_rad;
-            data.ctrl_mut()[j] = joint.default_rad + joint.action_scale * f64::from(action[j]) + offset;
+            data.ctrl_mut()[j] = joint.default_rad + joint.action_scale * f64::from(action[j]) + offset(t, j);
         }
         for _ in 0..4 {
             data.step();
         }
         env.step(&action);
-        assert_eq!(env.qpos(0), data.qpos(), "qpos differs after control step {t}");
+        assert_eq!(env.qpos(0), data.qpos(), "{base:?}: qpos differs after control step {t}");
     }
+}
+
+/// The `moving` joints' mean distance from the reference over the first half second of zero
+/// actions under `base`.
+fn zero_action_swing_error(
+    robot: &Robot,
+    reference: &Arc<TrackingReference>,
+    moving: &[usize],
+    base: ActionBase,
+) -> f64 {
+    let config = quiet(EnvConfig { action_base: base, ..EnvConfig::beyond_mimic() });
+    let mut env = TrackingEnv::new(robot, reference.clone(), config, 1).unwrap();
+    let mut sum = 0.0;
+    for t in 1..=25 {
+        env.step(&[0.0; 29]);
+        for &j in moving {
+            sum += (env.qpos(0)[robot.joints()[j].qpos_index] - reference.joint_pos(t)[j]).abs();
+        }
+    }
+    sum / (25 * moving.len()) as f64
+}
+
+#[test]
+fn actions_relative_to_the_reference_set_the_next_frames_pose_as_the_targets() {
+    let robot = g1();
+    let (reference, joints, moving) = swinging_elbows(&robot);
+    // The nominal target, moved by the reference's offset from the default pose.
+    physics_is_mj_step_with_targets(&robot, &reference, ActionBase::Reference, |t, j| {
+        joints[(t + 1) * 29 + j] - robot.joints()[j].default_rad
+    });
     // Zero actions follow the swing: over the first half second the elbows stay near the reference
     // with it as the base, and miss it by about the swing itself with the default pose as the base.
-    let swing_error = |base: ActionBase| {
-        let mut env =
-            TrackingEnv::new(&robot, reference.clone(), EnvConfig { action_base: base, ..config.clone() }, 1).unwrap();
-        let mut sum = 0.0;
-        for t in 1..=25 {
-            env.step(&[0.0; 29]);
-            for &j in &moving {
-                sum += (env.qpos(0)[robot.joints()[j].qpos_index] - joints[t * 29 + j]).abs();
-            }
-        }
-        sum / (25 * moving.len()) as f64
-    };
+    let swing_error = |base| zero_action_swing_error(&robot, &reference, &moving, base);
     let (relative, absolute) = (swing_error(ActionBase::Reference), swing_error(ActionBase::Default));
     assert!(relative < 0.3 * absolute && absolute > 0.1, "mean swing error {relative} rad against {absolute}");
 }
@@ -496,4 +523,67 @@ fn a_restored_snapshot_steps_exactly_as_the_environment_it_was_taken_from() {
     let mut other = TrackingEnv::new(&robot, reference, config, n + 1).unwrap();
     let err = other.restore(&snapshot).unwrap_err();
     assert!(err.to_string().contains("3 instances"), "{err}");
+}
+
+#[test]
+fn feedforward_targets_hold_the_arms_against_gravity_and_cancel_the_damping_drag() {
+    let robot = g1();
+    let (reference, _, moving) = swinging_elbows(&robot);
+    let offsets = action_base_offsets(&robot, &reference, ActionBase::Feedforward).unwrap();
+    assert!(action_base_offsets(&robot, &reference, ActionBase::Default).is_none());
+    let model = robot.compile_physics_model().unwrap();
+    let mut data = MjData::new(&model);
+    let is_leg = |name: &str| ["hip", "knee", "ankle"].iter().any(|part| name.contains(part));
+    let mut shoulder_pitch = 0.0f64;
+    for f in [10, 37, 80] {
+        // The reference's state at frame f, moving at its joint velocities, with zero actions.
+        let mut qpos = vec![0.0; robot.nq()];
+        robot.write_qpos(&mut qpos, &reference.root_pos(f), &reference.root_quat(f), reference.joint_pos(f));
+        data.qpos_mut().copy_from_slice(&qpos);
+        data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+        for (j, joint) in robot.joints().iter().enumerate() {
+            data.qvel_mut()[joint.dof_index] = reference.joint_vel(f)[j];
+            data.ctrl_mut()[j] = joint.default_rad + offsets[f * 29 + j];
+        }
+        data.forward();
+        for (j, joint) in robot.joints().iter().enumerate() {
+            let force = data.actuator_force()[j];
+            if is_leg(&joint.name) {
+                // On the reference, moving with it: the PD pushes neither way (the damping's drag
+                // is cancelled; the weight the legs share is the policy's to carry).
+                assert!(force.abs() < 1e-9, "{}: {force} N·m at frame {f}", joint.name);
+                continue;
+            }
+            // Gravity's torque on everything the joint carries, about its axis, from MuJoCo's
+            // subtree mass and centre of mass: the actuator holds exactly that.
+            let id = model.name_to_id(MjtObjBase::mjOBJ_JOINT, &joint.name).unwrap();
+            let body = model.jnt_bodyid()[id] as usize;
+            let lever = Vec3::from(data.subtree_com()[body]) - Vec3::from(data.xanchor()[id]);
+            let weight = Vec3::new(0.0, 0.0, -9.81) * model.body_subtreemass()[body];
+            let held = -lever.cross(&weight).dot(&Vec3::from(data.xaxis()[id]));
+            assert!((force - held).abs() < 1e-6, "{}: {force} N·m against gravity's {held} at frame {f}", joint.name);
+            if joint.name == "left_shoulder_pitch_joint" {
+                shoulder_pitch = shoulder_pitch.max(held.abs());
+            }
+        }
+    }
+    assert!(shoulder_pitch > 0.5, "the shoulder carries the arm: {shoulder_pitch} N·m");
+
+    // The environment applies the same table: its physics is mj_step with those targets.
+    let env = TrackingEnv::new(
+        &robot,
+        reference.clone(),
+        quiet(EnvConfig { action_base: ActionBase::Feedforward, ..EnvConfig::beyond_mimic() }),
+        1,
+    )
+    .unwrap();
+    for t in [0, 1, 50, 99] {
+        assert_eq!(env.action_base_offset(t).unwrap(), &offsets[t * 29..(t + 1) * 29]);
+    }
+    physics_is_mj_step_with_targets(&robot, &reference, ActionBase::Feedforward, |t, j| offsets[(t + 1) * 29 + j]);
+    let swing_error = |base| zero_action_swing_error(&robot, &reference, &moving, base);
+    // With zero actions the elbows follow their swing closer than with the bare reference as the
+    // base (0.026 against 0.039 rad over the first half second when written).
+    let (feedforward, plain) = (swing_error(ActionBase::Feedforward), swing_error(ActionBase::Reference));
+    assert!(feedforward < 0.8 * plain, "mean swing error {feedforward} rad against {plain}");
 }
