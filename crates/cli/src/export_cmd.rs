@@ -106,6 +106,7 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
         ActionBase::Default => None,
         ActionBase::Reference => Some("reference"),
         ActionBase::Feedforward => Some("feedforward"),
+        ActionBase::InverseDynamics => Some("inverse_dynamics"),
     };
     if let Some(base) = base {
         graph.metadata.push(("action_base".into(), format!("{base} (added inside the graph)")));

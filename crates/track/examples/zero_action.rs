@@ -51,7 +51,7 @@ fn run(options: &Options) -> Result<(), String> {
     let control_dt = TaskSpec::new(&robot, &EnvConfig::beyond_mimic()).map_err(|e| e.to_string())?.control_dt;
     let control_fps = Fps::new(1.0 / control_dt).map_err(|e| e.to_string())?;
     let reference = Arc::new(TrackingReference::new(&robot, &motion, &[], control_fps).map_err(|e| e.to_string())?);
-    for base in [ActionBase::Default, ActionBase::Reference, ActionBase::Feedforward] {
+    for base in [ActionBase::Default, ActionBase::Reference, ActionBase::Feedforward, ActionBase::InverseDynamics] {
         let mut config = EnvConfig { action_base: base, ..EnvConfig::beyond_mimic() };
         if options.clean {
             config = config.without_noise();

@@ -2,37 +2,79 @@
 //! default pose under an [`ActionBase`]. The environment adds it to `default + scale · a`, and the
 //! export bakes the same table into the graph, so the two cannot disagree.
 
-use mujoco_rs::prelude::MjtObjBase;
-use understudy_robot::Robot;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SecondOrderConeT, SolverStatus};
+use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
+use understudy_motion::Vec3;
+use understudy_robot::{Kinematics, Robot};
 
 use crate::config::ActionBase;
 use crate::reference::TrackingReference;
 
+/// A collision geom whose lowest point is this close to the floor (or below it) in the reference
+/// may carry weight.
+const CONTACT_HEIGHT_M: f64 = 0.05;
+/// Per contact, the price of force (per N²) at floor height, growing tenfold every
+/// [`CONTACT_PRICE_DECADE_M`] above it: among the ways to carry the body, the lowest geoms carry
+/// most, and a geom leaving the floor hands its load over smoothly.
+const CONTACT_PRICE: f64 = 1e-4;
+const CONTACT_PRICE_DECADE_M: f64 = 0.01;
+
 /// Offsets from the default pose (radians), `frames × joints`, row `f` for the step heading to
 /// reference frame `f`; `None` for [`ActionBase::Default`].
 pub fn action_base_offsets(robot: &Robot, reference: &TrackingReference, base: ActionBase) -> Option<Vec<f64>> {
-    if base == ActionBase::Default {
-        return None;
-    }
     let joints = robot.joints();
-    let model = robot.model();
-    let mut feedforward = (base == ActionBase::Feedforward).then(|| (joints_carrying_a_foot(robot), model.make_data()));
     let mut table = Vec::with_capacity(reference.frames() * joints.len());
+    let mut torques = match base {
+        ActionBase::Default => return None,
+        ActionBase::Reference => None,
+        ActionBase::Feedforward => Some(Torques::Gravity(joints_carrying_a_foot(robot), robot.model().make_data())),
+        ActionBase::InverseDynamics => Some(Torques::Inverse(Box::new(InverseDynamics::new(robot)))),
+    };
     for f in 0..reference.frames() {
         let row = table.len();
         table.extend(reference.joint_pos(f).iter().zip(joints).map(|(q, j)| q - j.default_rad));
-        let Some((carries_a_foot, data)) = feedforward.as_mut() else { continue };
-        // The reference pose at rest: qfrc_bias is then gravity's generalized force alone.
-        robot.write_qpos(data.qpos_mut(), &reference.root_pos(f), &reference.root_quat(f), reference.joint_pos(f));
-        data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
-        data.forward();
+        let Some(torques) = torques.as_mut() else { continue };
+        let tau = torques.at(robot, reference, f);
         let qd = reference.joint_vel(f);
         for (k, (offset, j)) in table[row..].iter_mut().zip(joints).enumerate() {
-            let gravity = if carries_a_foot[k] { 0.0 } else { data.qfrc_bias()[j.dof_index] };
-            *offset += (j.damping * qd[k] + gravity) / j.stiffness;
+            *offset += (j.damping * qd[k] + tau[k]) / j.stiffness;
         }
     }
     Some(table)
+}
+
+/// The joint torques a base asks the PD controllers for at a reference frame.
+enum Torques<'r> {
+    /// Gravity's torque at the reference pose on joints that carry no foot (zero on the others).
+    Gravity(Vec<bool>, MjData<&'r MjModel>),
+    Inverse(Box<InverseDynamics<'r>>),
+}
+
+impl Torques<'_> {
+    /// Per joint (robot order), N·m.
+    fn at(&mut self, robot: &Robot, reference: &TrackingReference, f: usize) -> Vec<f64> {
+        match self {
+            Torques::Gravity(carries_a_foot, data) => {
+                // The reference pose at rest: qfrc_bias is then gravity's generalized force alone.
+                robot.write_qpos(
+                    data.qpos_mut(),
+                    &reference.root_pos(f),
+                    &reference.root_quat(f),
+                    reference.joint_pos(f),
+                );
+                data.qvel_mut().iter_mut().for_each(|v| *v = 0.0);
+                data.forward();
+                robot
+                    .joints()
+                    .iter()
+                    .zip(carries_a_foot.iter())
+                    .map(|(j, &leg)| if leg { 0.0 } else { data.qfrc_bias()[j.dof_index] })
+                    .collect()
+            }
+            Torques::Inverse(dynamics) => dynamics.joint_torques(reference, f),
+        }
+    }
 }
 
 /// Per joint, whether a foot hangs below it (a leg joint), from the robot's foot collision geoms:
@@ -57,4 +99,246 @@ fn joints_carrying_a_foot(robot: &Robot) -> Vec<bool> {
             body.is_some_and(|b| leg[b as usize])
         })
         .collect()
+}
+
+/// The reference's inverse dynamics with the floor's support: `τ = M q̈ + c − Σ Jₖᵀ fₖ` on the
+/// joints, the contact forces `fₖ` chosen inside their friction cones so that they supply what
+/// the floating base needs (`Σ Jₖᵀ fₖ = M q̈ + c` on its six coordinates) as nearly as they can.
+pub struct InverseDynamics<'r> {
+    robot: &'r Robot,
+    data: MjData<&'r MjModel>,
+    kinematics: Kinematics<'r>,
+    friction: f64,
+}
+
+/// One floor contact: a point of a collision geom and its translational Jacobian (`3 × nv`).
+struct Contact {
+    height: f64,
+    jacp: Vec<f64>,
+}
+
+/// A frame's generalized force requirement and the floor's forces (3 per contact, world frame).
+struct Support {
+    required: Vec<f64>,
+    contacts: Vec<Contact>,
+    forces: Vec<f64>,
+}
+
+impl Support {
+    /// The floor forces' generalized force on coordinate `dof` (`Σ Jₖᵀ fₖ`).
+    fn generalized_floor_force(&self, dof: usize, nv: usize) -> f64 {
+        self.contacts
+            .iter()
+            .zip(self.forces.chunks_exact(3))
+            .map(|(c, force)| (0..3).map(|r| c.jacp[r * nv + dof] * force[r]).sum::<f64>())
+            .sum()
+    }
+}
+
+impl<'r> InverseDynamics<'r> {
+    pub fn new(robot: &'r Robot) -> Self {
+        Self {
+            robot,
+            data: robot.model().make_data(),
+            kinematics: Kinematics::new(robot),
+            friction: robot.config().floor.friction,
+        }
+    }
+
+    /// Joint torques (robot order, N·m, within each joint's effort limit) at reference frame `f`.
+    pub fn joint_torques(&mut self, reference: &TrackingReference, f: usize) -> Vec<f64> {
+        let nv = self.robot.nv();
+        let support = self.support(reference, f);
+        self.robot
+            .joints()
+            .iter()
+            .map(|j| {
+                let floor = support.generalized_floor_force(j.dof_index, nv);
+                (support.required[j.dof_index] - floor).clamp(-j.effort_limit_nm, j.effort_limit_nm)
+            })
+            .collect()
+    }
+
+    /// What frame `f` requires of the robot (`M q̈ + c`, all `nv` coordinates) and the floor's
+    /// share of it.
+    fn support(&mut self, reference: &TrackingReference, f: usize) -> Support {
+        let robot = self.robot;
+        let nv = robot.nv();
+        let (qvel, qacc) = (generalized_velocity(reference, f), generalized_acceleration(reference, f));
+        robot.write_qpos(self.data.qpos_mut(), &reference.root_pos(f), &reference.root_quat(f), reference.joint_pos(f));
+        self.data.qvel_mut().copy_from_slice(&qvel);
+        self.data.qacc_mut().copy_from_slice(&qacc);
+        self.data.kinematics();
+        self.data.com_pos();
+        self.data.com_vel();
+        let mut required = vec![0.0; nv];
+        self.data.rne_into(true, &mut required);
+        let model = robot.model();
+        for (dof, tau) in required.iter_mut().enumerate() {
+            *tau += model.dof_armature()[dof] * qacc[dof] + model.dof_damping()[dof] * qvel[dof];
+        }
+        let contacts = self.contacts(reference, f);
+        let forces = support_forces(&contacts, &required, nv, self.friction);
+        Support { required, contacts, forces }
+    }
+
+    /// The collision geoms' lowest points within [`CONTACT_HEIGHT_M`] of the floor at frame `f`.
+    fn contacts(&mut self, reference: &TrackingReference, f: usize) -> Vec<Contact> {
+        let nv = self.robot.nv();
+        self.kinematics.set_configuration(&reference.root_pos(f), &reference.root_quat(f), reference.joint_pos(f));
+        self.kinematics.forward();
+        let low: Vec<(usize, Vec3)> =
+            self.kinematics.collision_low_points().filter(|(_, p)| p.z < CONTACT_HEIGHT_M).collect();
+        low.into_iter()
+            .map(|(body, point)| {
+                let mut jacp = vec![0.0; 3 * nv];
+                self.kinematics.point_jacobian_into(body, &point, &mut jacp);
+                Contact { height: point.z.max(0.0), jacp }
+            })
+            .collect()
+    }
+}
+
+/// The free joint's velocity (world linear, body-frame angular) and the joints', MuJoCo layout.
+fn generalized_velocity(reference: &TrackingReference, f: usize) -> Vec<f64> {
+    let (linear, angular) = reference.root_velocity(f);
+    let local = reference.root_quat(f).inverse() * angular;
+    [linear.x, linear.y, linear.z, local.x, local.y, local.z]
+        .into_iter()
+        .chain(reference.joint_vel(f).iter().copied())
+        .collect()
+}
+
+/// Central differences of [`generalized_velocity`] (one-sided at the ends). The angular part is
+/// the world angular acceleration in body axes, which is the derivative of the body-frame
+/// angular velocity (their difference, `ω × ω`, vanishes).
+fn generalized_acceleration(reference: &TrackingReference, f: usize) -> Vec<f64> {
+    let last = reference.frames() - 1;
+    let (a, b) = (f.saturating_sub(1), (f + 1).min(last));
+    if a == b {
+        return vec![0.0; 6 + reference.joint_vel(f).len()];
+    }
+    let dt = (b - a) as f64 / reference.fps().get();
+    let ((la, wa), (lb, wb)) = (reference.root_velocity(a), reference.root_velocity(b));
+    let (linear, angular) = ((lb - la) / dt, reference.root_quat(f).inverse() * ((wb - wa) / dt));
+    let joints = reference.joint_vel(a).iter().zip(reference.joint_vel(b)).map(|(qa, qb)| (qb - qa) / dt);
+    [linear.x, linear.y, linear.z, angular.x, angular.y, angular.z].into_iter().chain(joints).collect()
+}
+
+/// Contact forces (3 per contact, world frame) that best supply the floating base's six
+/// generalized forces of `required`: `min ‖G f − b‖² + Σ priceₖ ‖fₖ‖²` with each `fₖ` in its
+/// friction cone `‖(fx, fy)‖ ≤ μ fz` (Clarabel, a conic interior-point solver). Zeros when there
+/// are no contacts or the solver fails.
+fn support_forces(contacts: &[Contact], required: &[f64], nv: usize, friction: f64) -> Vec<f64> {
+    let n = 3 * contacts.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    // G: the base rows of each contact's Jᵀ, 6 × n.
+    let g = |row: usize, col: usize| contacts[col / 3].jacp[(col % 3) * nv + row];
+    let price = |col: usize| CONTACT_PRICE * 10f64.powf(contacts[col / 3].height / CONTACT_PRICE_DECADE_M);
+    // P = 2 (GᵀG + diag(price)), upper triangle by columns; q = −2 Gᵀ b.
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for col in 0..n {
+        for row in 0..=col {
+            let mut value: f64 = (0..6).map(|r| g(r, row) * g(r, col)).sum();
+            if row == col {
+                value += price(col);
+            }
+            rowval.push(row);
+            nzval.push(2.0 * value);
+        }
+        colptr.push(rowval.len());
+    }
+    let p = CscMatrix::new(n, n, colptr, rowval, nzval);
+    let q: Vec<f64> = (0..n).map(|col| -2.0 * (0..6).map(|r| g(r, col) * required[r]).sum::<f64>()).collect();
+    // s = −A f = (μ fz, fx, fy) in the second-order cone, per contact.
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for col in 0..n {
+        let (k, axis) = (col / 3, col % 3);
+        let (row, value) = match axis {
+            0 => (3 * k + 1, -1.0),
+            1 => (3 * k + 2, -1.0),
+            _ => (3 * k, -friction),
+        };
+        rowval.push(row);
+        nzval.push(value);
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(n, n, colptr, rowval, nzval);
+    let cones: Vec<_> = (0..contacts.len()).map(|_| SecondOrderConeT(3)).collect();
+    let Ok(settings) = DefaultSettingsBuilder::default().verbose(false).build() else { return vec![0.0; n] };
+    let Ok(mut solver) = DefaultSolver::new(&p, &q, &a, &vec![0.0; n], &cones, settings) else {
+        return vec![0.0; n];
+    };
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x.clone(),
+        _ => vec![0.0; n],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use understudy_motion::Fps;
+
+    use super::*;
+
+    fn total_weight(robot: &Robot) -> f64 {
+        let model = robot.model();
+        model.body_subtreemass()[0] * -model.opt().gravity[2]
+    }
+
+    #[test]
+    fn the_floor_carries_the_standing_robot_inside_the_friction_cones() {
+        let robot = Robot::from_name("g1").unwrap();
+        let reference = TrackingReference::standing(&robot, 1.0, Fps::new(50.0).unwrap()).unwrap();
+        let mut dynamics = InverseDynamics::new(&robot);
+        let support = dynamics.support(&reference, 10);
+        let nv = robot.nv();
+        assert!(support.contacts.len() >= 4, "{} contacts", support.contacts.len());
+        let (mut lateral, mut vertical) = (Vec3::zeros(), 0.0);
+        for force in support.forces.chunks_exact(3) {
+            let sideways = force[0].hypot(force[1]);
+            assert!(sideways <= robot.config().floor.friction * force[2] + 1e-6, "{force:?} outside the cone");
+            lateral += Vec3::new(force[0], force[1], 0.0);
+            vertical += force[2];
+        }
+        // At rest the floor pushes up with the whole weight and nothing sideways, and leaves the
+        // floating base nothing to want.
+        let weight = total_weight(&robot);
+        assert!((vertical - weight).abs() < 1e-3 * weight, "floor {vertical} N against a weight of {weight} N");
+        assert!(lateral.norm() < 1e-3 * weight, "sideways {lateral:?}");
+        for dof in 0..6 {
+            let residual = support.required[dof] - support.generalized_floor_force(dof, nv);
+            assert!(residual.abs() < 1e-3 * weight, "base coordinate {dof}: {residual} left over");
+        }
+    }
+
+    #[test]
+    fn off_the_floor_nothing_carries_the_robot() {
+        let robot = Robot::from_name("g1").unwrap();
+        let standing = TrackingReference::standing(&robot, 1.0, Fps::new(50.0).unwrap()).unwrap();
+        let motion = standing.motion();
+        let lifted: Vec<Vec3> = motion.root_pos().iter().map(|p| p + Vec3::new(0.0, 0.0, 0.5)).collect();
+        let motion = understudy_motion::RobotMotion::new(
+            motion.fps(),
+            motion.joint_names().clone(),
+            lifted,
+            motion.root_quat().to_vec(),
+            (0..motion.frames()).flat_map(|t| motion.joint_pos_at(t).to_vec()).collect(),
+        )
+        .unwrap();
+        let reference = TrackingReference::new(&robot, &motion, &[], motion.fps()).unwrap();
+        let mut dynamics = InverseDynamics::new(&robot);
+        let support = dynamics.support(&reference, 10);
+        assert!(support.contacts.is_empty() && support.forces.is_empty());
+        // The joints then hold only what hangs below them: gravity's torque, as `qfrc_bias` at rest.
+        let torques = dynamics.joint_torques(&reference, 10);
+        for (j, joint) in robot.joints().iter().enumerate() {
+            let expected = support.required[joint.dof_index].clamp(-joint.effort_limit_nm, joint.effort_limit_nm);
+            assert!((torques[j] - expected).abs() < 1e-12, "{}", joint.name);
+        }
+        assert!((support.required[2] - total_weight(&robot)).abs() < 1e-6 * total_weight(&robot));
+    }
 }

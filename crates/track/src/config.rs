@@ -57,6 +57,15 @@ pub enum ActionBase {
     /// on 28.5 N·m/rad: 1.1 rad of sag otherwise). What the legs hold depends on how the weight is
     /// shared between the feet, so that stays the policy's.
     Feedforward,
+    /// The reference base plus the PD feed-forward of the reference's inverse dynamics, legs
+    /// included: the joint torques that give the reference its accelerations (`M q̈ + c`, with
+    /// the rotor inertia and joint damping) while the floor carries the body through the
+    /// collision geoms the reference puts on it, the contact forces shared by a small conic
+    /// program inside friction cones (feet in stance, and hands, knees or back when the motion
+    /// lies on the floor). Each joint's torque, within its effort limit, over `kp` moves the
+    /// target, so at the reference state the controllers exert exactly it.
+    #[serde(rename = "inverse_dynamics")]
+    InverseDynamics,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -587,3 +587,51 @@ fn feedforward_targets_hold_the_arms_against_gravity_and_cancel_the_damping_drag
     let (feedforward, plain) = (swing_error(ActionBase::Feedforward), swing_error(ActionBase::Reference));
     assert!(feedforward < 0.8 * plain, "mean swing error {feedforward} rad against {plain}");
 }
+
+/// Zero-action steps (up to `limit`) the G1 stays up on `reference` from its first frame, clean.
+fn zero_action_steps(robot: &Robot, reference: &Arc<TrackingReference>, base: ActionBase, limit: usize) -> usize {
+    let config = quiet(EnvConfig { action_base: base, ..EnvConfig::beyond_mimic() });
+    let mut env = TrackingEnv::new(robot, reference.clone(), config, 1).unwrap();
+    let mut steps = 0;
+    while !env.dones()[0].is_done() && steps < limit {
+        env.step(&[0.0; 29]);
+        steps += 1;
+    }
+    steps
+}
+
+#[test]
+fn inverse_dynamics_targets_carry_the_standing_robot_on_its_legs() {
+    let robot = g1();
+    let reference = standing(&robot, 6.0);
+    let dynamics = action_base_offsets(&robot, &reference, ActionBase::InverseDynamics).unwrap();
+    let gravity = action_base_offsets(&robot, &reference, ActionBase::Feedforward).unwrap();
+    let is_leg = |name: &str| ["hip", "knee", "ankle"].iter().any(|part| name.contains(part));
+    let mut knee = 0.0f64;
+    for f in [0, 150, 299] {
+        for (j, joint) in robot.joints().iter().enumerate() {
+            let (d, g) = (dynamics[f * 29 + j], gravity[f * 29 + j]);
+            if is_leg(&joint.name) {
+                if joint.name.contains("knee") {
+                    knee = knee.max(d.abs() * joint.stiffness);
+                }
+                continue;
+            }
+            // At rest, nothing above the legs touches the floor: the inverse dynamics of the waist
+            // and arms is gravity's torque alone, as the feed-forward base has it.
+            assert!((d - g).abs() < 1e-9, "{}: {d} rad against {g} at frame {f}", joint.name);
+        }
+    }
+    // The knees hold the body's weight over their bend (feed-forward: none, the policy's).
+    assert!(knee > 5.0, "knee torque {knee} N·m");
+    let limit = 300;
+    let (carried, unsupported) = (
+        zero_action_steps(&robot, &reference, ActionBase::InverseDynamics, limit),
+        zero_action_steps(&robot, &reference, ActionBase::Feedforward, limit),
+    );
+    eprintln!("zero-action standing: inverse dynamics {carried} steps, feed-forward {unsupported}");
+    // Held on its legs, the robot stands longer (110 against 65 steps when written); it still
+    // topples in the end, as an inverted pendulum on ankles this soft must: balance stays the
+    // policy's.
+    assert!(carried as f64 >= 1.4 * unsupported as f64, "{carried} steps against {unsupported}");
+}
