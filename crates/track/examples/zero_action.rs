@@ -15,6 +15,9 @@ use understudy_motion::Fps;
 use understudy_robot::Robot;
 use understudy_track::{ActionBase, EnvConfig, TaskSpec, TrackingEnv, TrackingReference};
 
+/// The early window of each episode whose body error is reported.
+const EARLY_STEPS: usize = 20;
+
 struct Options {
     motion: PathBuf,
     envs: usize,
@@ -60,8 +63,18 @@ fn run(options: &Options) -> Result<(), String> {
         let zeros = vec![0.0f32; options.envs * env.action_dim()];
         let mut lengths = Vec::new();
         let mut ends: BTreeMap<String, usize> = BTreeMap::new();
+        // Body-position error over each episode's first half second, where every base is still up.
+        let (mut age, mut early_error, mut early_steps) = (vec![0usize; options.envs], 0.0f64, 0usize);
+        let metrics = understudy_track::METRICS.len();
         for _ in 0..options.steps {
             env.step(&zeros);
+            for (i, row) in env.metrics().chunks_exact(metrics).enumerate() {
+                age[i] = if env.dones()[i].is_done() { 0 } else { age[i] + 1 };
+                if (1..=EARLY_STEPS).contains(&age[i]) {
+                    early_error += f64::from(row[0]);
+                    early_steps += 1;
+                }
+            }
             for episode in env.take_finished_episodes() {
                 lengths.push(episode.length);
                 *ends.entry(format!("{:?}", episode.end)).or_default() += 1;
@@ -71,10 +84,12 @@ fn run(options: &Options) -> Result<(), String> {
         let quantile = |q: f64| lengths.get((q * lengths.len() as f64) as usize).copied().unwrap_or(0);
         let mean = lengths.iter().sum::<usize>() as f64 / lengths.len().max(1) as f64;
         println!(
-            "action base {base:?}: {} episodes, {mean:.1} steps on average (median {}, 90th percentile {}); ends {ends:?}",
+            "action base {base:?}: {} episodes, {mean:.1} steps on average (median {}, 90th percentile {}); \
+             body error over steps 1–{EARLY_STEPS} {:.3} m; ends {ends:?}",
             lengths.len(),
             quantile(0.5),
-            quantile(0.9)
+            quantile(0.9),
+            early_error / early_steps.max(1) as f64
         );
     }
     Ok(())
