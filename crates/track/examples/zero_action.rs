@@ -59,7 +59,9 @@ fn run(options: &Options) -> Result<(), String> {
         if options.clean {
             config = config.without_noise();
         }
+        let started = std::time::Instant::now();
         let mut env = TrackingEnv::new(&robot, reference.clone(), config, options.envs).map_err(|e| e.to_string())?;
+        let setup_secs = started.elapsed().as_secs_f64();
         let zeros = vec![0.0f32; options.envs * env.action_dim()];
         let mut lengths = Vec::new();
         let mut ends: BTreeMap<String, usize> = BTreeMap::new();
@@ -85,7 +87,7 @@ fn run(options: &Options) -> Result<(), String> {
         let mean = lengths.iter().sum::<usize>() as f64 / lengths.len().max(1) as f64;
         println!(
             "action base {base:?}: {} episodes, {mean:.1} steps on average (median {}, 90th percentile {}); \
-             body error over steps 1–{EARLY_STEPS} {:.3} m; ends {ends:?}",
+             body error over steps 1–{EARLY_STEPS} {:.3} m; environment made in {setup_secs:.2} s; ends {ends:?}",
             lengths.len(),
             quantile(0.5),
             quantile(0.9),

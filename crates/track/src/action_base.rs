@@ -3,8 +3,9 @@
 //! export bakes the same table into the graph, so the two cannot disagree.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SecondOrderConeT, SolverStatus};
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SecondOrderConeT, SolverStatus, ZeroConeT};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
+use rayon::prelude::*;
 use understudy_motion::Vec3;
 use understudy_robot::{Kinematics, Robot};
 
@@ -21,27 +22,33 @@ const CONTACT_PRICE: f64 = 1e-4;
 const CONTACT_PRICE_DECADE_M: f64 = 0.01;
 
 /// Offsets from the default pose (radians), `frames × joints`, row `f` for the step heading to
-/// reference frame `f`; `None` for [`ActionBase::Default`].
+/// reference frame `f`; `None` for [`ActionBase::Default`]. Frames are independent, so they are
+/// computed in parallel (rayon; the same table whatever the thread count).
 pub fn action_base_offsets(robot: &Robot, reference: &TrackingReference, base: ActionBase) -> Option<Vec<f64>> {
+    if base == ActionBase::Default {
+        return None;
+    }
     let joints = robot.joints();
-    let mut table = Vec::with_capacity(reference.frames() * joints.len());
-    let mut torques = match base {
-        ActionBase::Default => return None,
-        ActionBase::Reference => None,
-        ActionBase::Feedforward => Some(Torques::Gravity(joints_carrying_a_foot(robot), robot.model().make_data())),
+    let feet = (base == ActionBase::Feedforward).then(|| joints_carrying_a_foot(robot));
+    let torques = || match base {
+        ActionBase::Default | ActionBase::Reference => None,
+        ActionBase::Feedforward => Some(Torques::Gravity(feet.clone().unwrap_or_default(), robot.model().make_data())),
         ActionBase::InverseDynamics => Some(Torques::Inverse(Box::new(InverseDynamics::new(robot)))),
     };
-    for f in 0..reference.frames() {
-        let row = table.len();
-        table.extend(reference.joint_pos(f).iter().zip(joints).map(|(q, j)| q - j.default_rad));
-        let Some(torques) = torques.as_mut() else { continue };
-        let tau = torques.at(robot, reference, f);
-        let qd = reference.joint_vel(f);
-        for (k, (offset, j)) in table[row..].iter_mut().zip(joints).enumerate() {
-            *offset += (j.damping * qd[k] + tau[k]) / j.stiffness;
-        }
-    }
-    Some(table)
+    let rows: Vec<Vec<f64>> = (0..reference.frames())
+        .into_par_iter()
+        .map_init(torques, |torques, f| {
+            let mut row: Vec<f64> = reference.joint_pos(f).iter().zip(joints).map(|(q, j)| q - j.default_rad).collect();
+            if let Some(torques) = torques.as_mut() {
+                let (tau, qd) = (torques.at(robot, reference, f), reference.joint_vel(f));
+                for (k, (offset, j)) in row.iter_mut().zip(joints).enumerate() {
+                    *offset += (j.damping * qd[k] + tau[k]) / j.stiffness;
+                }
+            }
+            row
+        })
+        .collect();
+    Some(rows.concat())
 }
 
 /// The joint torques a base asks the PD controllers for at a reference frame.
@@ -229,51 +236,60 @@ fn generalized_acceleration(reference: &TrackingReference, f: usize) -> Vec<f64>
 /// generalized forces of `required`: `min ‖G f − b‖² + Σ priceₖ ‖fₖ‖²` with each `fₖ` in its
 /// friction cone `‖(fx, fy)‖ ≤ μ fz` (Clarabel, a conic interior-point solver). Zeros when there
 /// are no contacts or the solver fails.
+///
+/// The residual is a variable of its own (`r = G f − b`, six equality rows), which keeps the
+/// objective diagonal and the constraint matrix sparse: `GᵀG` written out would be dense in all
+/// `3k` forces, and its factorization the solve's whole cost.
 fn support_forces(contacts: &[Contact], required: &[f64], nv: usize, friction: f64) -> Vec<f64> {
     let n = 3 * contacts.len();
     if n == 0 {
         return Vec::new();
     }
-    // G: the base rows of each contact's Jᵀ, 6 × n.
-    let g = |row: usize, col: usize| contacts[col / 3].jacp[(col % 3) * nv + row];
+    // Variables: the forces (n), then the residual (6).
     let price = |col: usize| CONTACT_PRICE * 10f64.powf(contacts[col / 3].height / CONTACT_PRICE_DECADE_M);
-    // P = 2 (GᵀG + diag(price)), upper triangle by columns; q = −2 Gᵀ b.
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    for col in 0..n {
-        for row in 0..=col {
-            let mut value: f64 = (0..6).map(|r| g(r, row) * g(r, col)).sum();
-            if row == col {
-                value += price(col);
-            }
-            rowval.push(row);
-            nzval.push(2.0 * value);
-        }
-        colptr.push(rowval.len());
-    }
-    let p = CscMatrix::new(n, n, colptr, rowval, nzval);
-    let q: Vec<f64> = (0..n).map(|col| -2.0 * (0..6).map(|r| g(r, col) * required[r]).sum::<f64>()).collect();
-    // s = −A f = (μ fz, fx, fy) in the second-order cone, per contact.
+    let diagonal: Vec<f64> = (0..n).map(|col| 2.0 * price(col)).chain([2.0; 6]).collect();
+    let p = CscMatrix::new(n + 6, n + 6, (0..=n + 6).collect(), (0..n + 6).collect(), diagonal);
+    // Rows: r − G f = −b (zero cone, 6), then s = (μ fz, fx, fy) = −A f in each contact's
+    // second-order cone.
     let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
     for col in 0..n {
         let (k, axis) = (col / 3, col % 3);
+        for (row, g) in (0..6).map(|r| (r, contacts[k].jacp[axis * nv + r])) {
+            if g != 0.0 {
+                rowval.push(row);
+                nzval.push(-g);
+            }
+        }
         let (row, value) = match axis {
             0 => (3 * k + 1, -1.0),
             1 => (3 * k + 2, -1.0),
             _ => (3 * k, -friction),
         };
-        rowval.push(row);
+        rowval.push(6 + row);
         nzval.push(value);
         colptr.push(rowval.len());
     }
-    let a = CscMatrix::new(n, n, colptr, rowval, nzval);
-    let cones: Vec<_> = (0..contacts.len()).map(|_| SecondOrderConeT(3)).collect();
-    let Ok(settings) = DefaultSettingsBuilder::default().verbose(false).build() else { return vec![0.0; n] };
-    let Ok(mut solver) = DefaultSolver::new(&p, &q, &a, &vec![0.0; n], &cones, settings) else {
+    for row in 0..6 {
+        rowval.push(row);
+        nzval.push(1.0);
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(6 + n, n + 6, colptr, rowval, nzval);
+    let b: Vec<f64> = required[..6].iter().map(|v| -v).chain(std::iter::repeat_n(0.0, n)).collect();
+    let mut cones = vec![ZeroConeT(6)];
+    cones.extend((0..contacts.len()).map(|_| SecondOrderConeT(3)));
+    // Forces to a thousandth of a newton are plenty (defaults: 1e-8).
+    let Ok(settings) =
+        DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-6).tol_gap_rel(1e-6).tol_feas(1e-7).build()
+    else {
+        return vec![0.0; n];
+    };
+    let Ok(mut solver) = DefaultSolver::new(&p, &vec![0.0; n + 6], &a, &b, &cones, settings) else {
         return vec![0.0; n];
     };
     solver.solve();
     match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x.clone(),
+        SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x[..n].to_vec(),
         _ => vec![0.0; n],
     }
 }
