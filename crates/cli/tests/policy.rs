@@ -68,6 +68,31 @@ fn policy_on_random_observations(
     (obs, actions)
 }
 
+/// The exported policy run by ONNX Runtime on `obs` (rows of `obs_dim`) at `time` steps: each
+/// named output's shape and values.
+fn run_exported(
+    session: &mut Session,
+    obs_dim: usize,
+    obs: Vec<f32>,
+    time: &[f32],
+    names: &[&str],
+) -> Vec<(Vec<i64>, Vec<f32>)> {
+    let rows = time.len();
+    let outputs = session
+        .run(ort::inputs![
+            "obs" => Tensor::from_array(([rows, obs_dim], obs)).unwrap(),
+            "time_step" => Tensor::from_array(([rows, 1], time.to_vec())).unwrap(),
+        ])
+        .unwrap();
+    names
+        .iter()
+        .map(|name| {
+            let (shape, values) = outputs[*name].try_extract_tensor::<f32>().unwrap();
+            (shape.to_vec(), values.to_vec())
+        })
+        .collect()
+}
+
 #[test]
 fn train_resume_export_and_eval_a_tracking_policy() {
     let dir = tempfile::tempdir().unwrap();
@@ -174,25 +199,18 @@ fn train_resume_export_and_eval_a_tracking_policy() {
         read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
     let frames = reference.motion.frames();
     let time: Vec<f32> = vec![0.0, 1.0, 17.0, (frames - 1) as f32, 1e6];
-    let outputs = session
-        .run(ort::inputs![
-            "obs" => Tensor::from_array(([rows, 599], obs)).unwrap(),
-            "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
-        ])
-        .unwrap();
-    let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
+    let [(_, actions), (shape, joint_pos), (quat_shape, _)]: [_; 3] =
+        run_exported(&mut session, 599, obs, &time, &["actions", "joint_pos", "body_quat_w"]).try_into().unwrap();
     let worst = actions.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     assert!(worst <= 1e-5, "ONNX Runtime's actions differ from the trainer's by {worst}");
-    let (shape, joint_pos) = outputs["joint_pos"].try_extract_tensor::<f32>().unwrap();
-    assert_eq!(shape.to_vec(), vec![rows as i64, 29]);
+    assert_eq!(shape, vec![rows as i64, 29]);
     for (row, &t) in time.iter().enumerate() {
         let frame = (t as usize).min(frames - 1);
         for (j, &q) in reference.motion.joint_pos_at(frame).iter().enumerate() {
             assert!((f64::from(joint_pos[row * 29 + j]) - q).abs() < 1e-6, "joint_pos at step {t}, joint {j}");
         }
     }
-    let (shape, _) = outputs["body_quat_w"].try_extract_tensor::<f32>().unwrap();
-    assert_eq!(shape.to_vec(), vec![rows as i64, 14, 4]);
+    assert_eq!(quat_shape, vec![rows as i64, 14, 4]);
 
     let report: serde_json::Value =
         serde_json::from_str(&ok(&["eval", s(&run), "--episodes", "2", "--payload-kg", "0.5", "--json"])).unwrap();
@@ -272,7 +290,11 @@ fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
 
 #[test]
 fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_to_the_default_pose() {
-    for (base, action_base) in [("reference", ActionBase::Reference), ("feedforward", ActionBase::Feedforward)] {
+    for (base, action_base) in [
+        ("reference", ActionBase::Reference),
+        ("feedforward", ActionBase::Feedforward),
+        ("inverse_dynamics", ActionBase::InverseDynamics),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let motion = dir.path().join("wave.npz");
         ok(&[
@@ -323,16 +345,10 @@ fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_
         let tracking = TrackingReference::new(&robot, &reference.motion, &[], reference.motion.fps()).unwrap();
         let offsets = action_base_offsets(&robot, &tracking, action_base).unwrap();
         let time: Vec<f32> = vec![0.0, 10.0, (frames - 2) as f32, (frames - 1) as f32];
-        let outputs = session
-            .run(ort::inputs![
-                "obs" => Tensor::from_array(([rows, 160], obs)).unwrap(),
-                "time_step" => Tensor::from_array(([rows, 1], time.clone())).unwrap(),
-            ])
-            .unwrap();
-        let (_, actions) = outputs["actions"].try_extract_tensor::<f32>().unwrap();
+        let [(_, actions)]: [_; 1] = run_exported(&mut session, 160, obs, &time, &["actions"]).try_into().unwrap();
         // A deployer's target, default + scale · action, is the environment's: the action base at
-        // the step the policy steers to (the reference pose, plus the feed-forward), plus scale
-        // times the network's output.
+        // the step the policy steers to (the reference pose, plus the feed-forward or the inverse
+        // dynamics), plus scale times the network's output.
         for (row, &t) in time.iter().enumerate() {
             let next = (t as usize + 1).min(frames - 1);
             let pose = reference.motion.joint_pos_at(next);

@@ -115,7 +115,6 @@ pub struct InverseDynamics<'r> {
     robot: &'r Robot,
     data: MjData<&'r MjModel>,
     kinematics: Kinematics<'r>,
-    friction: f64,
 }
 
 /// One floor contact: a point of a collision geom and its translational Jacobian (`3 × nv`).
@@ -144,12 +143,7 @@ impl Support {
 
 impl<'r> InverseDynamics<'r> {
     pub fn new(robot: &'r Robot) -> Self {
-        Self {
-            robot,
-            data: robot.model().make_data(),
-            kinematics: Kinematics::new(robot),
-            friction: robot.config().floor.friction,
-        }
+        Self { robot, data: robot.model().make_data(), kinematics: Kinematics::new(robot) }
     }
 
     /// Joint torques (robot order, N·m, within each joint's effort limit) at reference frame `f`.
@@ -185,7 +179,7 @@ impl<'r> InverseDynamics<'r> {
             *tau += model.dof_armature()[dof] * qacc[dof] + model.dof_damping()[dof] * qvel[dof];
         }
         let contacts = self.contacts(reference, f);
-        let forces = support_forces(&contacts, &required, nv, self.friction);
+        let forces = support_forces(&contacts, &required, nv, robot.config().floor.friction);
         Support { required, contacts, forces }
     }
 
