@@ -295,15 +295,19 @@ impl InitNoise {
     }
 }
 
-/// Early termination on large deviation from the reference (BeyondMimic's thresholds).
+/// Early termination on large deviation from the reference (BeyondMimic's thresholds). `false`
+/// in TOML turns a test off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Termination {
     /// |reference anchor height − anchor height|, metres (`None`: never).
+    #[serde(with = "switch")]
     pub anchor_height_m: Option<f64>,
     /// |z of gravity in the reference anchor frame − z of gravity in the anchor frame|.
+    #[serde(with = "switch")]
     pub anchor_tilt: Option<f64>,
     /// Any end effector's |reference height − height|, metres.
+    #[serde(with = "switch")]
     pub end_effector_height_m: Option<f64>,
 }
 
@@ -346,19 +350,24 @@ impl Default for Sampling {
 }
 
 /// Domain randomization, drawn per instance when the environment is built (pushes: during
-/// episodes). `None` turns a term off. Ranges are BeyondMimic's.
+/// episodes). `None` (`false` in TOML) turns a term off. Ranges are BeyondMimic's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Randomization {
     /// Sliding friction of the floor and feet, uniform in `[lo, hi]`.
+    #[serde(with = "switch")]
     pub friction: Option<[f64; 2]>,
     /// Coefficient of restitution of floor contacts, uniform in `[lo, hi]` (mapped onto MuJoCo's
     /// contact damping ratio).
+    #[serde(with = "switch")]
     pub restitution: Option<[f64; 2]>,
     /// Per-joint offset of the nominal (default) position, in actions and observations, ± radians.
+    #[serde(with = "switch")]
     pub joint_offset_rad: Option<f64>,
     /// Torso centre-of-mass shift, ± metres per axis.
+    #[serde(with = "switch")]
     pub torso_com_m: Option<[f64; 3]>,
+    #[serde(with = "switch")]
     pub push: Option<Push>,
 }
 
@@ -407,6 +416,36 @@ pub struct Payload {
     pub mass_kg: f64,
 }
 
+/// A term TOML can turn off: `false` stands for `None` (TOML has no null, and a missing key means
+/// the default, which is on), anything else is the term's value.
+mod switch {
+    use serde::de::Error;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Term<T> {
+        Switch(bool),
+        Value(T),
+    }
+
+    pub fn serialize<T: Serialize, S: Serializer>(value: &Option<T>, serializer: S) -> Result<S::Ok, S::Error> {
+        match value {
+            None => serializer.serialize_bool(false),
+            Some(value) => value.serialize(serializer),
+        }
+    }
+
+    pub fn deserialize<'de, T: Deserialize<'de>, D: Deserializer<'de>>(deserializer: D) -> Result<Option<T>, D::Error> {
+        const EXPECTED: &str = "expected the term's value (as in the defaults), or `false` to turn it off";
+        match Term::<T>::deserialize(deserializer).map_err(|_| D::Error::custom(EXPECTED))? {
+            Term::Switch(false) => Ok(None),
+            Term::Switch(true) => Err(D::Error::custom(format!("`true` is not a value: {EXPECTED}"))),
+            Term::Value(value) => Ok(Some(value)),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -430,6 +469,21 @@ mod tests {
         assert_eq!(config.seed_reward, SeedReward::default());
         let round_trip = EnvConfig::from_toml(&config.to_toml(), "round trip").unwrap();
         assert_eq!(round_trip, config);
+    }
+
+    #[test]
+    fn false_turns_a_randomization_or_termination_term_off_and_survives_the_round_trip() {
+        let text = "[randomization]\npush = false\nfriction = false\n[termination]\nanchor_tilt = false\n";
+        let config = EnvConfig::from_toml(text, "gentle.toml").unwrap();
+        assert!(config.randomization.push.is_none() && config.randomization.friction.is_none());
+        assert_eq!(config.randomization.restitution, Randomization::default().restitution);
+        assert_eq!(config.termination.anchor_tilt, None);
+        assert_eq!(config.termination.anchor_height_m, Some(0.25));
+        assert_eq!(EnvConfig::from_toml(&config.to_toml(), "round trip").unwrap(), config);
+        for bad in ["[randomization]\npush = true", "[termination]\nanchor_tilt = \"off\""] {
+            let e = EnvConfig::from_toml(bad, "gentle.toml").unwrap_err().to_string();
+            assert!(e.contains("gentle.toml") && e.contains("`false` to turn it off"), "{e}");
+        }
     }
 
     #[test]
