@@ -417,17 +417,11 @@ pub struct Payload {
 }
 
 /// A term TOML can turn off: `false` stands for `None` (TOML has no null, and a missing key means
-/// the default, which is on), anything else is the term's value.
+/// the default, which is on), anything else is the term's value, read with its own errors (an
+/// unknown key inside `[randomization.push]` is still named).
 mod switch {
     use serde::de::Error;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Term<T> {
-        Switch(bool),
-        Value(T),
-    }
 
     pub fn serialize<T: Serialize, S: Serializer>(value: &Option<T>, serializer: S) -> Result<S::Ok, S::Error> {
         match value {
@@ -437,11 +431,14 @@ mod switch {
     }
 
     pub fn deserialize<'de, T: Deserialize<'de>, D: Deserializer<'de>>(deserializer: D) -> Result<Option<T>, D::Error> {
-        const EXPECTED: &str = "expected the term's value (as in the defaults), or `false` to turn it off";
-        match Term::<T>::deserialize(deserializer).map_err(|_| D::Error::custom(EXPECTED))? {
-            Term::Switch(false) => Ok(None),
-            Term::Switch(true) => Err(D::Error::custom(format!("`true` is not a value: {EXPECTED}"))),
-            Term::Value(value) => Ok(Some(value)),
+        match toml::Value::deserialize(deserializer)? {
+            toml::Value::Boolean(false) => Ok(None),
+            toml::Value::Boolean(true) => Err(D::Error::custom(
+                "`true` is not a value: give the term's value (as in the defaults), or `false` to turn it off",
+            )),
+            value => T::deserialize(value)
+                .map(Some)
+                .map_err(|e| D::Error::custom(format!("{} (or `false` to turn it off)", e.to_string().trim_end()))),
         }
     }
 }
@@ -484,6 +481,9 @@ mod tests {
             let e = EnvConfig::from_toml(bad, "gentle.toml").unwrap_err().to_string();
             assert!(e.contains("gentle.toml") && e.contains("`false` to turn it off"), "{e}");
         }
+        // A term's own errors still name what is wrong inside it.
+        let e = EnvConfig::from_toml("[randomization.push]\nintervals = [1.0, 2.0]", "gentle.toml").unwrap_err();
+        assert!(e.to_string().contains("intervals") && e.to_string().contains("interval_secs"), "{e}");
     }
 
     #[test]
