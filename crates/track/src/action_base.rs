@@ -29,32 +29,31 @@ pub fn action_base_offsets(robot: &Robot, reference: &TrackingReference, base: A
         return None;
     }
     let joints = robot.joints();
-    let feet = (base == ActionBase::Feedforward).then(|| joints_carrying_a_foot(robot));
+    let feet = joints_carrying_a_foot(robot);
     let torques = || match base {
         ActionBase::Default | ActionBase::Reference => None,
-        ActionBase::Feedforward => Some(Torques::Gravity(feet.clone().unwrap_or_default(), robot.model().make_data())),
+        ActionBase::Feedforward => Some(Torques::Gravity(&feet, robot.model().make_data())),
         ActionBase::InverseDynamics => Some(Torques::Inverse(Box::new(InverseDynamics::new(robot)))),
     };
-    let rows: Vec<Vec<f64>> = (0..reference.frames())
-        .into_par_iter()
-        .map_init(torques, |torques, f| {
-            let mut row: Vec<f64> = reference.joint_pos(f).iter().zip(joints).map(|(q, j)| q - j.default_rad).collect();
-            if let Some(torques) = torques.as_mut() {
-                let (tau, qd) = (torques.at(robot, reference, f), reference.joint_vel(f));
-                for (k, (offset, j)) in row.iter_mut().zip(joints).enumerate() {
-                    *offset += (j.damping * qd[k] + tau[k]) / j.stiffness;
-                }
+    let mut table = vec![0.0; reference.frames() * joints.len()];
+    table.par_chunks_mut(joints.len()).enumerate().for_each_init(torques, |torques, (f, row)| {
+        for ((offset, q), j) in row.iter_mut().zip(reference.joint_pos(f)).zip(joints) {
+            *offset = q - j.default_rad;
+        }
+        if let Some(torques) = torques.as_mut() {
+            let (tau, qd) = (torques.at(robot, reference, f), reference.joint_vel(f));
+            for (k, (offset, j)) in row.iter_mut().zip(joints).enumerate() {
+                *offset += (j.damping * qd[k] + tau[k]) / j.stiffness;
             }
-            row
-        })
-        .collect();
-    Some(rows.concat())
+        }
+    });
+    Some(table)
 }
 
 /// The joint torques a base asks the PD controllers for at a reference frame.
 enum Torques<'r> {
     /// Gravity's torque at the reference pose on joints that carry no foot (zero on the others).
-    Gravity(Vec<bool>, MjData<&'r MjModel>),
+    Gravity(&'r [bool], MjData<&'r MjModel>),
     Inverse(Box<InverseDynamics<'r>>),
 }
 
