@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use understudy_learn::VecEnv;
 use understudy_learn::onnx::TimeTable;
-use understudy_track::{ActionBase, ObservationSet, TaskSpec, TrackingEnv, TrackingReference};
+use understudy_track::{ActionBase, ObsTerm, ObservationSet, TaskSpec, TrackingEnv, TrackingReference};
 
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{Run, control_fps, load_motion, sha256_file, tracking_env};
@@ -102,6 +102,7 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
     ];
     let mut graph = trainer.policy_graph(tables, metadata);
     graph.action_offset = action_offset(&env.env, &reference, spec);
+    graph.last_action_at = env.env.actor_layout().start_of(ObsTerm::LastAction, spec);
     let base = match run.env_config.action_base {
         ActionBase::Default => None,
         ActionBase::Reference => Some("reference"),
@@ -109,7 +110,8 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
         ActionBase::InverseDynamics => Some("inverse_dynamics"),
     };
     if let Some(base) = base {
-        graph.metadata.push(("action_base".into(), format!("{base} (added inside the graph)")));
+        let note = "added inside the graph; feed the previous `actions` output back as the observation's `actions`";
+        graph.metadata.push(("action_base".into(), format!("{base} ({note})")));
     }
     graph.write(output)?;
     println!(

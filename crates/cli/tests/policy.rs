@@ -51,19 +51,22 @@ fn recording_rows(path: &Path, entity: &str) -> usize {
 }
 
 /// The trainer's own policy from a run's checkpoint (actor and critic widths given), on `rows`
-/// random raw observations: the observations and its actions.
+/// random raw observations, each passed through `prepare(row, obs)` first: the observations and
+/// its actions.
 fn policy_on_random_observations(
     run: &Path,
     iteration: u32,
     (actor_dim, critic_dim): (usize, usize),
     rows: usize,
     seed: u64,
+    prepare: impl Fn(usize, &mut [f32]),
 ) -> (Vec<f32>, Vec<f32>) {
     let config = PpoConfig::from_toml(&std::fs::read_to_string(run.join("ppo.toml")).unwrap(), "ppo.toml").unwrap();
     let mut trainer = Trainer::new(config.clone(), TchActorCritic::new(actor_dim, critic_dim, 29, &config));
     trainer.resume(&run.join(format!("checkpoints/iter_{iteration:06}"))).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let obs: Vec<f32> = (0..rows * actor_dim).map(|_| rng.gen_range(-2.0..2.0)).collect();
+    let mut obs: Vec<f32> = (0..rows * actor_dim).map(|_| rng.gen_range(-2.0..2.0)).collect();
+    obs.chunks_exact_mut(actor_dim).enumerate().for_each(|(row, o)| prepare(row, o));
     let actions = trainer.policy_actions(&obs);
     (obs, actions)
 }
@@ -194,7 +197,7 @@ fn train_resume_export_and_eval_a_tracking_policy() {
 
     // The trainer's own policy from the newest checkpoint, on the same (raw) observations.
     let rows = 5;
-    let (obs, expected) = policy_on_random_observations(&run, 3, (599, 780), rows, 11);
+    let (obs, expected) = policy_on_random_observations(&run, 3, (599, 780), rows, 11, |_, _| {});
     let reference =
         read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
     let frames = reference.motion.frames();
@@ -289,7 +292,7 @@ fn a_stitched_sequence_trains_with_its_clips_as_start_bins() {
 }
 
 #[test]
-fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_to_the_default_pose() {
+fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_to_the_default_pose_and_feeds_back() {
     for (base, action_base) in [
         ("reference", ActionBase::Reference),
         ("feedforward", ActionBase::Feedforward),
@@ -335,17 +338,38 @@ fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_
         let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
         let meta = session.metadata().unwrap();
         assert!(meta.custom("action_base").unwrap().unwrap().starts_with(base));
+        let names = meta.custom("observation_names").unwrap().unwrap();
         drop(meta);
-        let rows = 4;
-        let (obs, policy) = policy_on_random_observations(&run, 1, (160, 286), rows, 3);
+        // The previous action, where the metadata names it.
+        let at = names.split(',').position(|n| n == "actions[0]").unwrap();
         let robot = Robot::from_name("g1").unwrap();
         let reference =
             read_mjlab_npz(&motion, ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() }).unwrap();
         let frames = reference.motion.frames();
         let tracking = TrackingReference::new(&robot, &reference.motion, &[], reference.motion.fps()).unwrap();
         let offsets = action_base_offsets(&robot, &tracking, action_base).unwrap();
-        let time: Vec<f32> = vec![0.0, 10.0, (frames - 2) as f32, (frames - 1) as f32];
-        let [(_, actions)]: [_; 1] = run_exported(&mut session, 160, obs, &time, &["actions"]).try_into().unwrap();
+        // The offset at step t, in action units: the action base at the frame the step heads to.
+        let offset = |t: usize, j: usize| {
+            let next = (t + 1).min(frames - 1);
+            offsets[next * 29 + j] / robot.joints()[j].action_scale
+        };
+        let time: Vec<f32> = vec![0.0, 1.0, 10.0, (frames - 2) as f32, (frames - 1) as f32];
+        // Both sides start an episode from zero previous actions.
+        let (obs, policy) = policy_on_random_observations(&run, 1, (160, 286), time.len(), 3, |row, o| {
+            if row == 0 {
+                o[at..at + 29].fill(0.0);
+            }
+        });
+        // A deployer feeds back its previous `actions` output: the policy's own previous action
+        // plus the offset of the step before.
+        let mut deployed_obs = obs.clone();
+        for (row, &t) in time.iter().enumerate().skip(1) {
+            for j in 0..29 {
+                deployed_obs[row * 160 + at + j] += offset(t as usize - 1, j) as f32;
+            }
+        }
+        let [(_, actions)]: [_; 1] =
+            run_exported(&mut session, 160, deployed_obs, &time, &["actions"]).try_into().unwrap();
         // A deployer's target, default + scale · action, is the environment's: the action base at
         // the step the policy steers to (the reference pose, plus the feed-forward or the inverse
         // dynamics), plus scale times the network's output.

@@ -195,6 +195,7 @@ impl<B: ActorCritic> Trainer<B> {
             normalizer: self.state.config.normalize_observations.then(|| self.state.actor_normalizer.affine()),
             tables,
             action_offset: None,
+            last_action_at: None,
             metadata,
         }
     }

@@ -171,6 +171,12 @@ impl ObservationLayout {
         self.terms.iter().flat_map(|t| (0..t.dim(spec)).map(move |i| format!("{}[{i}]", t.name()))).collect()
     }
 
+    /// Where `term` starts in the observation vector, if the layout has it.
+    pub fn start_of(&self, term: ObsTerm, spec: &TaskSpec) -> Option<usize> {
+        let k = self.terms.iter().position(|&t| t == term)?;
+        Some(self.terms[..k].iter().map(|t| t.dim(spec)).sum())
+    }
+
     /// Writes the observation, noise-free.
     pub fn write(&self, ctx: &ObsContext<'_>, out: &mut [f32]) {
         let mut at = 0;
