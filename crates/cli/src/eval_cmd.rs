@@ -10,7 +10,7 @@ use std::sync::Arc;
 use serde::Serialize;
 use understudy_learn::VecEnv;
 use understudy_motion::{Quat, RobotMotion, Vec3};
-use understudy_track::{Done, Payload, TrackingReference};
+use understudy_track::{Done, Failure as TrackFailure, Payload, TrackingReference, Truncation};
 
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{Run, control_fps, load_motion, tracking_env};
@@ -46,11 +46,58 @@ pub struct Errors {
     pub end_effector_pos_m: f64,
 }
 
+/// How a trial ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// It reached the reference's last frame.
+    EndOfReference,
+    /// It reached the last frame of the segment it was tried on.
+    SegmentEnd,
+    /// The episode's time limit ran out first.
+    TimeLimit,
+    AnchorHeight,
+    AnchorTilt,
+    EndEffectorHeight,
+    Diverged,
+}
+
+impl Ending {
+    /// `None` while the episode runs.
+    fn of(done: Done) -> Option<Self> {
+        Some(match done {
+            Done::Running => return None,
+            Done::Truncated(Truncation::EndOfReference) => Self::EndOfReference,
+            Done::Truncated(Truncation::TimeLimit) => Self::TimeLimit,
+            Done::Terminated(TrackFailure::AnchorHeight) => Self::AnchorHeight,
+            Done::Terminated(TrackFailure::AnchorTilt) => Self::AnchorTilt,
+            Done::Terminated(TrackFailure::EndEffectorHeight) => Self::EndEffectorHeight,
+            Done::Terminated(TrackFailure::Diverged) => Self::Diverged,
+        })
+    }
+
+    pub fn success(self) -> bool {
+        matches!(self, Self::EndOfReference | Self::SegmentEnd | Self::TimeLimit)
+    }
+
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::EndOfReference => "reached the end",
+            Self::SegmentEnd => "reached the segment's end",
+            Self::TimeLimit => "ran out of episode time",
+            Self::AnchorHeight => "anchor height off",
+            Self::AnchorTilt => "anchor tilted",
+            Self::EndEffectorHeight => "hand or foot height off",
+            Self::Diverged => "simulation diverged",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct EpisodeResult {
     pub success: bool,
     pub steps: usize,
-    pub end: String,
+    pub end: Ending,
     pub errors: Errors,
 }
 
@@ -341,10 +388,10 @@ impl Scorer {
         let last = frames.end.min(reference.frames()) - 1;
         let mut sums = vec![Sums::default(); n];
         let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
-        let finish = |s: &Sums, success: bool, end: String| {
+        let finish = |s: &Sums, end: Ending| {
             let k = s.steps.max(1) as f64;
             EpisodeResult {
-                success,
+                success: end.success(),
                 steps: s.steps + 1,
                 end,
                 errors: Errors {
@@ -363,9 +410,8 @@ impl Scorer {
                 if results[i].is_some() {
                     continue;
                 }
-                let done = env.env.dones()[i];
-                if done != Done::Running {
-                    results[i] = Some(finish(&sums[i], matches!(done, Done::Truncated(_)), format!("{done:?}")));
+                if let Some(end) = Ending::of(env.env.dones()[i]) {
+                    results[i] = Some(finish(&sums[i], end));
                     continue;
                 }
                 let frame = env.env.frame(i);
@@ -401,7 +447,7 @@ impl Scorer {
                     first.torques.extend_from_slice(env.env.actuator_force(i));
                 }
                 if frame >= last && frames.end < reference.frames() {
-                    results[i] = Some(finish(&sums[i], true, "ReachedSegmentEnd".into()));
+                    results[i] = Some(finish(&sums[i], Ending::SegmentEnd));
                 }
             }
             if results.iter().all(Option::is_some) {
@@ -410,6 +456,26 @@ impl Scorer {
         }
         results.into_iter().flatten().collect()
     }
+}
+
+/// How the trials ended, most common first, with each kind's mean length: "13 × hand or foot
+/// height off (mean 52 steps), 3 × anchor height off (mean 40 steps)".
+fn endings(episodes: &[EpisodeResult]) -> String {
+    let mut kinds: std::collections::BTreeMap<Ending, (usize, usize)> = Default::default();
+    for e in episodes {
+        let (count, steps) = kinds.entry(e.end).or_default();
+        *count += 1;
+        *steps += e.steps;
+    }
+    let mut kinds: Vec<_> = kinds.into_iter().collect();
+    kinds.sort_by_key(|&(end, (count, _))| (std::cmp::Reverse(count), end));
+    kinds
+        .iter()
+        .map(|(end, (count, steps))| {
+            format!("{count} × {} (mean {:.0} steps)", end.describe(), *steps as f64 / *count as f64)
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The joint whose reference position spans the widest range.
@@ -463,6 +529,7 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
     println!("  end-effector error     {:>7.3} m", report.errors.end_effector_pos_m);
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
+    println!("  ended                  {}", endings(&report.per_episode));
     if !report.per_segment.is_empty() {
         println!("  each segment from its own first frame:");
         println!(

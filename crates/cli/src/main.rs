@@ -192,7 +192,8 @@ enum Command {
     /// Evaluate a trained policy: success rate, body-position errors (all, upper, lower body),
     /// joint and end-effector errors.
     Eval {
-        /// Run folder written by `understudy train`.
+        /// Run folder written by `understudy train` (its newest checkpoint), or one of its
+        /// `checkpoints/iter_N` folders.
         run: PathBuf,
         /// Motion to track (default: the one the run was trained on).
         motion: Option<PathBuf>,
@@ -227,7 +228,8 @@ enum Command {
     /// Export a trained policy as ONNX in BeyondMimic's deployment layout (obs and time_step in;
     /// actions and the reference at that step out; normalizer inside; metadata strings).
     Export {
-        /// Run folder written by `understudy train`.
+        /// Run folder written by `understudy train` (its newest checkpoint), or one of its
+        /// `checkpoints/iter_N` folders.
         run: PathBuf,
         #[arg(short, long)]
         output: PathBuf,

@@ -51,6 +51,8 @@ pub struct Run {
     pub spec: RunSpec,
     pub env_config: EnvConfig,
     pub ppo: PpoConfig,
+    /// The checkpoint named in place of the run (`RUN/checkpoints/iter_N`), if one was.
+    pub pinned: Option<(u64, PathBuf)>,
 }
 
 fn io_failure(path: &Path, e: impl std::fmt::Display, hint: &str) -> Failure {
@@ -74,9 +76,29 @@ pub fn write_text(path: &Path, text: &str) -> Result<(), Failure> {
         .map_err(|e| io_failure(path, e, "check the run folder is writable"))
 }
 
+/// `path` as a checkpoint folder of a run (`RUN/checkpoints/iter_N` holding `trainer.json`): the
+/// run folder and the checkpoint's iteration.
+pub fn checkpoint_of_run(path: &Path) -> Option<(PathBuf, u64)> {
+    if !path.join("trainer.json").is_file() {
+        return None;
+    }
+    let iteration = path.file_name()?.to_str()?.strip_prefix("iter_")?.parse().ok()?;
+    let parent = path.parent()?;
+    (parent.file_name()? == CHECKPOINTS).then(|| (parent.parent().unwrap_or(Path::new(".")).to_owned(), iteration))
+}
+
 impl Run {
-    pub fn open(dir: &Path) -> Result<Self, Failure> {
-        let hint = "a run folder is what `understudy train MOTION -o RUN_DIR` writes";
+    /// A run folder, or one of its checkpoint folders (`RUN/checkpoints/iter_N`): the run with that
+    /// checkpoint pinned in place of the newest.
+    pub fn open(path: &Path) -> Result<Self, Failure> {
+        let (dir, pinned) = match checkpoint_of_run(path) {
+            Some((run, iteration)) if !path.join(RUN_FILE).is_file() => {
+                (run.clone(), Some((iteration, path.to_owned())))
+            }
+            _ => (path.to_owned(), None),
+        };
+        let dir = dir.as_path();
+        let hint = "a run folder is what `understudy train MOTION -o RUN_DIR` writes (or one of its checkpoints/iter_N folders)";
         let read = |name: &str| {
             let path = dir.join(name);
             std::fs::read_to_string(&path).map_err(|e| io_failure(&path, e, hint))
@@ -85,7 +107,7 @@ impl Run {
             .map_err(|e| io_failure(&dir.join(RUN_FILE), e, "the file is damaged; train again into a new folder"))?;
         let env_config = EnvConfig::from_toml(&read(ENV_FILE)?, &dir.join(ENV_FILE).display().to_string())?;
         let ppo = PpoConfig::from_toml(&read(PPO_FILE)?, &dir.join(PPO_FILE).display().to_string())?;
-        Ok(Self { dir: dir.to_owned(), spec, env_config, ppo })
+        Ok(Self { dir: dir.to_owned(), spec, env_config, ppo, pinned })
     }
 
     pub fn read_args(&self) -> ReadArgs {
@@ -97,15 +119,15 @@ impl Run {
         }
     }
 
-    /// The newest complete checkpoint folder and its iteration.
-    pub fn latest_checkpoint(&self) -> Option<(u64, PathBuf)> {
-        latest_checkpoint(&self.dir)
+    /// The pinned checkpoint folder, else the newest complete one, and its iteration.
+    pub fn checkpoint(&self) -> Option<(u64, PathBuf)> {
+        self.pinned.clone().or_else(|| latest_checkpoint(&self.dir))
     }
 
-    /// The trained policy of the newest checkpoint, for `env`'s task (a checkpoint of another
+    /// The trained policy of [`Run::checkpoint`], for `env`'s task (a checkpoint of another
     /// observation set or network size is refused by [`Trainer::resume`]).
     pub fn load_policy(&self, env: &TrackingTask) -> Result<(Trainer<TchActorCritic>, u64), Failure> {
-        let (iteration, checkpoint) = self.latest_checkpoint().ok_or_else(|| {
+        let (iteration, checkpoint) = self.checkpoint().ok_or_else(|| {
             Failure::new(
                 format!("{} holds no checkpoint yet", self.dir.display()),
                 "train first (`understudy train MOTION -o RUN_DIR`); one is written every --checkpoint-every iterations",

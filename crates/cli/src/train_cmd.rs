@@ -14,9 +14,9 @@ use understudy_track::{EnvSnapshot, TrackingReference};
 use crate::ReadArgs;
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{
-    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, TrackingTask, checkpoint_dir, checkpoints, control_fps,
-    env_config_file, latest_checkpoint, load_motion, new_trainer, ppo_config_file, sha256_file, tracking_env,
-    write_text, write_training_figures,
+    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, TrackingTask, checkpoint_dir, checkpoint_of_run,
+    checkpoints, control_fps, env_config_file, latest_checkpoint, load_motion, new_trainer, ppo_config_file,
+    sha256_file, tracking_env, write_text, write_training_figures,
 };
 
 /// Checkpoints kept besides the newest.
@@ -157,6 +157,16 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
 
     let motion_path = std::path::absolute(args.motion).unwrap_or_else(|_| args.motion.to_owned());
     let motion_sha256 = sha256_file(&motion_path)?;
+    if let Some((run, iteration)) = checkpoint_of_run(args.output) {
+        return Err(Failure::new(
+            format!(
+                "{} is the checkpoint of iteration {iteration} of the run {}",
+                args.output.display(),
+                run.display()
+            ),
+            format!("to resume the run, train with -o {}", run.display()),
+        ));
+    }
     let resuming = args.output.join(RUN_FILE).is_file();
     let run = if resuming {
         let run = Run::open(args.output)?;
@@ -191,7 +201,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         write_text(&args.output.join(ENV_FILE), &env_config.to_toml())?;
         write_text(&args.output.join(PPO_FILE), &ppo.to_toml())?;
         write_text(&args.output.join(RUN_FILE), &serde_json::to_string_pretty(&spec).unwrap_or_default())?;
-        Run { dir: args.output.to_owned(), spec, env_config, ppo }
+        Run { dir: args.output.to_owned(), spec, env_config, ppo, pinned: None }
     };
 
     let (robot, motion, clips) = load_motion(&motion_path, &run.read_args())?;

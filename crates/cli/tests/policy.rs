@@ -226,6 +226,32 @@ fn train_resume_export_and_eval_a_tracking_policy() {
         assert!(value.is_finite() && value > 0.0 && value < 2.0, "{key} = {value}");
     }
 
+    // Each trial's ending, and in the text a tally of them that covers every trial.
+    for episode in report["per_episode"].as_array().unwrap() {
+        let end = episode["end"].as_str().unwrap();
+        let failed = ["anchor_height", "anchor_tilt", "end_effector_height", "diverged"].contains(&end);
+        assert!(failed || ["end_of_reference", "time_limit"].contains(&end), "{episode}");
+        assert_eq!(episode["success"].as_bool().unwrap(), !failed, "{episode}");
+    }
+    let text = ok(&["eval", s(&run), "--episodes", "3"]);
+    let tally = text.lines().find_map(|l| l.trim().strip_prefix("ended")).unwrap_or_else(|| panic!("{text}"));
+    let counted: usize =
+        tally.split(", ").map(|kind| kind.trim().split(" × ").next().unwrap().parse::<usize>().unwrap()).sum();
+    assert_eq!(counted, 3, "{tally}");
+
+    // A checkpoint folder in place of the run evaluates that checkpoint, not the newest.
+    let older = run.join("checkpoints/iter_000002");
+    let pinned: serde_json::Value =
+        serde_json::from_str(&ok(&["eval", s(&older), "--episodes", "1", "--clean", "--json"])).unwrap();
+    assert_eq!(pinned["iteration"], 2);
+    assert_eq!(report["iteration"], 3);
+    let older_onnx = dir.path().join("older.onnx");
+    assert!(ok(&["export", s(&older), "-o", s(&older_onnx)]).contains("iteration 2"));
+    // Training into a checkpoint folder is refused, naming the run to resume instead.
+    let out = understudy(&["train", s(&motion), "-o", s(&older)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("checkpoint") && stderr.contains(s(&run)), "{stderr}");
+
     // The seed's figures, and the torques against the same episode without the payload.
     let plots = dir.path().join("plots");
     let out = understudy(&["eval", s(&run), "--episodes", "2", "--payload-kg", "0.5", "--plots", s(&plots)]);
