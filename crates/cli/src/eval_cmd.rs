@@ -1,19 +1,21 @@
-//! `understudy eval RUN_DIR [MOTION]`: how well the trained policy tracks. Every instance starts at
+//! `understudy eval RUN_DIR [MOTION]` (or `eval policy.onnx MOTION`, the exported policy through
+//! ONNX Runtime with its actions fed back as a deployer does): how well the trained policy tracks. Every instance starts at
 //! the reference's first frame and runs the deterministic policy to the end of the reference or
 //! to a failure; with the run's start noise and domain randomization each is a different trial
 //! (`--clean` turns both off), observation noise and pushes are off. Errors are world-frame
 //! distances to the reference, averaged over bodies and steps.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use serde::Serialize;
-use understudy_learn::VecEnv;
+use understudy_learn::{TchActorCritic, Trainer, VecEnv};
 use understudy_motion::{Quat, RobotMotion, Vec3};
-use understudy_track::{Done, Failure as TrackFailure, Payload, TrackingReference, Truncation};
+use understudy_track::{ActionBase, Done, EnvConfig, Failure as TrackFailure, Payload, TrackingReference, Truncation};
 
 use crate::failure::{Failure, Outcome};
-use crate::policy_run::{Run, control_fps, load_motion, tracking_env};
+use crate::onnx_policy::{ENV_CONFIG_KEY, OnnxPolicy, is_onnx_file};
+use crate::policy_run::{Run, TrackingTask, control_fps, load_motion, sha256_file, tracking_env};
 
 pub struct EvalArgs<'a> {
     pub run: &'a Path,
@@ -207,10 +209,9 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             ));
         }
     }
-    let run = Run::open(args.run)?;
-    let motion_path = args.motion.map_or_else(|| run.spec.motion.clone(), Path::to_path_buf);
-    let (robot, motion, clips) = load_motion(&motion_path, &run.read_args())?;
-    let mut config = run.env_config.clone();
+    let source = Source::open(args.run, args.motion)?;
+    let (robot, motion, clips) = load_motion(&source.motion, &source.read_args)?;
+    let mut config = source.env_config.clone();
     if args.clean {
         config = config.without_noise();
     }
@@ -227,7 +228,8 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         config.payload.push(Payload { body: args.payload_body.to_owned(), mass_kg: payload_kg });
     }
     let mut env = tracking_env(&robot, reference.clone(), config, args.episodes)?;
-    let (trainer, iteration) = run.load_policy(&env)?;
+    let motion_path = source.motion.clone();
+    let (mut policy, iteration) = source.policy(&env)?;
 
     let scorer = Scorer::new(&robot, env.env.spec());
     let mut first = FirstEpisode {
@@ -243,16 +245,16 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
             .collect(),
         ..FirstEpisode::default()
     };
-    let per_episode = scorer.trials(&mut env, &trainer, &reference, 0..reference.frames(), Some(&mut first));
+    let per_episode = scorer.trials(&mut env, &mut policy, &reference, 0..reference.frames(), Some(&mut first))?;
     // A sequence's segments, each from its own first frame (the trials above mostly end in the first).
     let per_segment: Vec<SegmentResult> = if args.segments && reference.clips().len() > 1 {
         reference
             .clips()
             .iter()
             .map(|clip| {
-                let results = scorer.trials(&mut env, &trainer, &reference, clip.start..clip.end, None);
+                let results = scorer.trials(&mut env, &mut policy, &reference, clip.start..clip.end, None)?;
                 let n = results.len().max(1) as f64;
-                SegmentResult {
+                Ok(SegmentResult {
                     name: clip.name.clone(),
                     start_frame: clip.start,
                     end_frame: clip.end,
@@ -260,9 +262,9 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
                     errors: mean_errors(&results),
                     body_pos_std_m: mean_and_spread(&results, |e| e.body_pos_m).1,
                     mean_steps: results.iter().map(|e| e.steps as f64).sum::<f64>() / n,
-                }
+                })
             })
-            .collect()
+            .collect::<Result<_, Failure>>()?
     } else {
         Vec::new()
     };
@@ -333,6 +335,108 @@ fn mean_errors(episodes: &[EpisodeResult]) -> Errors {
     }
 }
 
+/// What is evaluated: a run folder's checkpoint, or an exported policy with the motion it tracks.
+struct Source {
+    motion: PathBuf,
+    read_args: crate::ReadArgs,
+    env_config: EnvConfig,
+    kind: SourceKind,
+}
+
+enum SourceKind {
+    Run(Box<Run>),
+    Exported(Box<OnnxPolicy>),
+}
+
+/// The policy acting in the trials.
+enum Policy {
+    Trained(Box<Trainer<TchActorCritic>>),
+    /// Through ONNX Runtime, as a deployer runs it: `time_step` is each instance's reference frame.
+    Exported(Box<OnnxPolicy>),
+}
+
+impl Policy {
+    fn act(&mut self, env: &TrackingTask) -> Result<Vec<f32>, Failure> {
+        match self {
+            Self::Trained(trainer) => Ok(trainer.policy_actions(env.actor_obs())),
+            Self::Exported(policy) => {
+                let time: Vec<f32> = (0..env.num_envs()).map(|i| env.env.frame(i) as f32).collect();
+                policy.actions(env.actor_obs(), &time)
+            }
+        }
+    }
+}
+
+impl Source {
+    fn open(path: &Path, motion: Option<&Path>) -> Result<Self, Failure> {
+        if !is_onnx_file(path) {
+            let run = Run::open(path)?;
+            return Ok(Self {
+                motion: motion.map_or_else(|| run.spec.motion.clone(), Path::to_path_buf),
+                read_args: run.read_args(),
+                env_config: run.env_config.clone(),
+                kind: SourceKind::Run(Box::new(run)),
+            });
+        }
+        let motion = motion.ok_or_else(|| {
+            Failure::new(
+                format!("{} is an exported policy, and no motion was given", path.display()),
+                "name the motion it tracks: `understudy eval policy.onnx MOTION`",
+            )
+        })?;
+        let policy = OnnxPolicy::load(path)?;
+        let origin = format!("{} (metadata `{ENV_CONFIG_KEY}`)", path.display());
+        let mut env_config = EnvConfig::from_toml(policy.require(ENV_CONFIG_KEY)?, &origin)?;
+        // The graph adds the action base itself: its `actions` are relative to the default pose.
+        if policy.get("action_base").is_some() {
+            if sha256_file(motion)? != policy.require("motion_sha256")? {
+                return Err(Failure::new(
+                    format!("{} was exported for another motion than {}", path.display(), motion.display()),
+                    "its graph adds the reference's action base per step; pass the motion it was trained on",
+                ));
+            }
+            env_config.action_base = ActionBase::Default;
+        }
+        let input_fps = policy.get("input_fps").and_then(|v| v.parse().ok()).unwrap_or(30.0);
+        let read_args = crate::ReadArgs {
+            robot: policy.require("robot")?.to_owned(),
+            input_fps,
+            bvh_units: crate::BvhUnits::Auto,
+            body_model: None,
+        };
+        Ok(Self { motion: motion.to_owned(), read_args, env_config, kind: SourceKind::Exported(Box::new(policy)) })
+    }
+
+    /// The policy for `env`, and the training iteration it comes from.
+    fn policy(self, env: &TrackingTask) -> Result<(Policy, u64), Failure> {
+        match self.kind {
+            SourceKind::Run(run) => {
+                let (trainer, iteration) = run.load_policy(env)?;
+                Ok((Policy::Trained(Box::new(trainer)), iteration))
+            }
+            SourceKind::Exported(policy) => {
+                let names = env.env.actor_layout().names(env.env.spec()).join(",");
+                let fits = policy.obs_dim() == env.actor_dim() && policy.action_dim() == env.action_dim();
+                if !fits || policy.get("observation_names").is_some_and(|n| n != names) {
+                    return Err(Failure::new(
+                        format!(
+                            "the policy takes {} observations and gives {} actions; this task has {} and {}{}",
+                            policy.obs_dim(),
+                            policy.action_dim(),
+                            env.actor_dim(),
+                            env.action_dim(),
+                            if fits { ", in another order" } else { "" }
+                        ),
+                        "evaluate it on the robot and observation set it was trained for",
+                    ));
+                }
+                let iteration = policy.get("training_iteration").and_then(|v| v.parse().ok()).unwrap_or(0);
+                Ok((Policy::Exported(policy), iteration))
+            }
+        }
+    }
+}
+
 /// What the errors are measured over: the task's bodies split into upper and lower body, its end
 /// effectors, and the joints' positions in `qpos`.
 struct Scorer {
@@ -374,11 +478,11 @@ impl Scorer {
     fn trials(
         &self,
         env: &mut crate::policy_run::TrackingTask,
-        trainer: &understudy_learn::Trainer<understudy_learn::TchActorCritic>,
+        policy: &mut Policy,
         reference: &TrackingReference,
         frames: std::ops::Range<usize>,
         mut first: Option<&mut FirstEpisode>,
-    ) -> Vec<EpisodeResult> {
+    ) -> Result<Vec<EpisodeResult>, Failure> {
         let n = env.num_envs();
         if frames.start > 0 || (0..n).any(|i| env.env.frame(i) != 0) {
             for i in 0..n {
@@ -404,7 +508,7 @@ impl Scorer {
             }
         };
         for _ in frames.start..last + 4 {
-            let actions = trainer.policy_actions(env.actor_obs());
+            let actions = policy.act(env)?;
             env.step(&actions);
             for i in 0..n {
                 if results[i].is_some() {
@@ -454,7 +558,7 @@ impl Scorer {
                 break;
             }
         }
-        results.into_iter().flatten().collect()
+        Ok(results.into_iter().flatten().collect())
     }
 }
 

@@ -97,6 +97,9 @@ pub fn run(run_dir: &Path, output: &Path) -> Outcome {
             },
         ),
         ("control_fps".into(), reference.fps().get().to_string()),
+        ("robot".into(), run.spec.robot.clone()),
+        ("input_fps".into(), run.spec.input_fps.to_string()),
+        (crate::onnx_policy::ENV_CONFIG_KEY.into(), run.env_config.to_toml()),
         ("motion_sha256".into(), run.spec.motion_sha256.clone()),
         ("training_iteration".into(), iteration.to_string()),
     ];

@@ -18,6 +18,7 @@ mod human_example;
 mod input;
 mod inspect;
 mod keyframes;
+mod onnx_policy;
 mod pipeline;
 mod policy_run;
 mod retarget_cmd;
@@ -192,8 +193,9 @@ enum Command {
     /// Evaluate a trained policy: success rate, body-position errors (all, upper, lower body),
     /// joint and end-effector errors.
     Eval {
-        /// Run folder written by `understudy train` (its newest checkpoint), or one of its
-        /// `checkpoints/iter_N` folders.
+        /// Run folder written by `understudy train` (its newest checkpoint), one of its
+        /// `checkpoints/iter_N` folders, or a policy.onnx written by `understudy export` (run by
+        /// ONNX Runtime as a deployer runs it; MOTION required).
         run: PathBuf,
         /// Motion to track (default: the one the run was trained on).
         motion: Option<PathBuf>,

@@ -360,6 +360,21 @@ fn a_policy_acting_relative_to_the_reference_exports_actions_a_deployer_applies_
         let onnx = dir.path().join("policy.onnx");
         ok(&["export", s(&run), "-o", s(&onnx)]);
 
+        // In closed loop, the exported policy through ONNX Runtime, its actions applied to the
+        // default pose and fed back, tracks as the checkpoint does in training's own terms.
+        let eval = |source: &Path| -> serde_json::Value {
+            let args = ["eval", s(source), s(&motion), "--clean", "--episodes", "1", "--json"];
+            serde_json::from_str(&ok(&args)).unwrap()
+        };
+        let (trained, exported) = (eval(&run), eval(&onnx));
+        let trained_steps = trained["per_episode"][0]["steps"].as_i64().unwrap();
+        let exported_steps = exported["per_episode"][0]["steps"].as_i64().unwrap();
+        assert!(trained_steps > 10 && (trained_steps - exported_steps).abs() <= 1, "{trained} against {exported}");
+        for key in ["body_pos_m", "joint_pos_rad"] {
+            let (a, b) = (trained["errors"][key].as_f64().unwrap(), exported["errors"][key].as_f64().unwrap());
+            assert!((a - b).abs() <= 1e-3 * a.max(0.01), "{base}: {key} {a} against {b} exported");
+        }
+
         init_onnx_runtime();
         let mut session = Session::builder().unwrap().commit_from_file(&onnx).unwrap();
         let meta = session.metadata().unwrap();
@@ -422,6 +437,19 @@ fn eval_and_export_name_a_folder_that_is_not_a_run() {
         let out = understudy(&args);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && stderr.contains("run.json") && stderr.contains("hint: "), "{stderr}");
+        assert!(!stderr.contains("panicked"));
+    }
+    // An ONNX file that is not an exported policy (the pose model), and one without its motion.
+    let pose_model = understudy_testdata::shared_data().join("models/pose_landmark_lite.onnx");
+    let motion = dir.path().join("wave.npz");
+    ok(&["convert", s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/g1_wave.toml")), "-o", s(&motion)]);
+    for (args, expected) in [
+        (vec!["eval", s(&pose_model), s(&motion)], "no input `obs`"),
+        (vec!["eval", s(&pose_model)], "no motion was given"),
+    ] {
+        let out = understudy(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(expected) && stderr.contains("hint: "), "{stderr}");
         assert!(!stderr.contains("panicked"));
     }
 }
