@@ -178,6 +178,10 @@ enum Command {
         /// Save a checkpoint every this many iterations (and always at the end).
         #[arg(long, default_value_t = 50)]
         checkpoint_every: u64,
+        /// Besides the newest two, keep the checkpoints whose iteration is a multiple of this, to
+        /// evaluate them later (`understudy eval RUN/checkpoints/iter_N`); 0 keeps only the two.
+        #[arg(long, default_value_t = 0)]
+        keep_every: u64,
         /// Environment config TOML (default: the seed paper's task, BeyondMimic's randomization).
         #[arg(long)]
         env_config: Option<PathBuf>,
@@ -483,6 +487,7 @@ fn main() -> ExitCode {
             iterations,
             budget_mins,
             checkpoint_every,
+            keep_every,
             env_config,
             ppo_config,
             threads,
@@ -494,6 +499,7 @@ fn main() -> ExitCode {
             iterations,
             budget_mins,
             checkpoint_every,
+            keep_every,
             env_config: env_config.as_deref(),
             ppo_config: ppo_config.as_deref(),
             threads,

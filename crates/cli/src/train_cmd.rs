@@ -29,6 +29,8 @@ pub struct TrainArgs<'a> {
     pub iterations: Option<u64>,
     pub budget_mins: Option<f64>,
     pub checkpoint_every: u64,
+    /// Also keep every checkpoint whose iteration is a multiple of this (0: only the newest two).
+    pub keep_every: u64,
     pub env_config: Option<&'a Path>,
     pub ppo_config: Option<&'a Path>,
     pub threads: Option<usize>,
@@ -287,7 +289,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         let stop = done_by_count || done_by_budget || interrupted;
         write_curves(&curves_path, &rows)?;
         if stop || stats.iteration.is_multiple_of(args.checkpoint_every) {
-            save(&trainer, &env, &run.dir, stats.iteration)?;
+            save(&trainer, &env, &run.dir, stats.iteration, args.keep_every)?;
             write_training_figures(&run.dir)?;
             last_saved = stats.iteration;
         }
@@ -328,13 +330,16 @@ fn write_curves(path: &Path, rows: &[String]) -> Outcome {
 /// the episodes in progress and matches an uninterrupted one bit for bit.
 const ENV_STATE_FILE: &str = "env.json";
 
-/// A checkpoint, then the older ones pruned.
-fn save(trainer: &Trainer<TchActorCritic>, env: &TrackingTask, run: &Path, iteration: u64) -> Outcome {
+/// A checkpoint, then the older ones pruned (but those on a multiple of `keep_every`, when it is
+/// not 0).
+fn save(trainer: &Trainer<TchActorCritic>, env: &TrackingTask, run: &Path, iteration: u64, keep_every: u64) -> Outcome {
     let state = serde_json::to_vec(&env.env.snapshot()).map_err(|e| Failure::new(e.to_string(), ""))?;
     trainer.save_with(&checkpoint_dir(run, iteration), &[(ENV_STATE_FILE, &state)])?;
     let all = checkpoints(run);
-    for (_, old) in all.iter().take(all.len().saturating_sub(1 + KEEP_OLDER_CHECKPOINTS)) {
-        let _ = std::fs::remove_dir_all(old);
+    for (old_iteration, old) in all.iter().take(all.len().saturating_sub(1 + KEEP_OLDER_CHECKPOINTS)) {
+        if keep_every == 0 || !old_iteration.is_multiple_of(keep_every) {
+            let _ = std::fs::remove_dir_all(old);
+        }
     }
     let _ = std::io::stdout().flush();
     Ok(())

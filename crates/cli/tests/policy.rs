@@ -142,10 +142,12 @@ fn train_resume_export_and_eval_a_tracking_policy() {
 
     // Resuming continues the environments' episodes too: the same policy and curve, bit for bit,
     // as three iterations in one go.
+    // (`--keep-every 1` keeps the checkpoint the other run pruned.)
     let straight = dir.path().join("straight");
-    let mut args = vec!["train", s(&motion), "-o", s(&straight), "--iterations", "3"];
+    let mut args = vec!["train", s(&motion), "-o", s(&straight), "--iterations", "3", "--keep-every", "1"];
     args.extend(common);
     ok(&args);
+    assert!(straight.join("checkpoints/iter_000001/trainer.json").is_file());
     let weights = |run: &Path| std::fs::read(run.join("checkpoints/iter_000003/policy.safetensors")).unwrap();
     assert!(weights(&run) == weights(&straight), "a resumed run's policy differs from an uninterrupted one's");
     let learning = |run: &Path| -> Vec<String> {

@@ -580,6 +580,7 @@ fn task_stages(
             iterations: Some(t.iterations),
             budget_mins: None,
             checkpoint_every: t.checkpoint_every.min(t.iterations).max(1),
+            keep_every: 0,
             env_config: t.env_config.as_deref(),
             ppo_config: t.ppo_config.as_deref(),
             threads: None,
