@@ -1,7 +1,7 @@
 //! `understudy eval RUN_DIR [MOTION]` (or `eval policy.onnx MOTION`, the exported policy through
-//! ONNX Runtime with its actions fed back as a deployer does): how well the trained policy tracks. Every instance starts at
-//! the reference's first frame and runs the deterministic policy to the end of the reference or
-//! to a failure; with the run's start noise and domain randomization each is a different trial
+//! ONNX Runtime with its actions fed back as a deployer does): how well the trained policy
+//! tracks. Every instance starts at the reference's first frame and runs the deterministic policy
+//! to the end of the reference or to a failure; with the run's start noise and domain randomization each is a different trial
 //! (`--clean` turns both off), observation noise and pushes are off. Errors are world-frame
 //! distances to the reference, averaged over bodies and steps.
 
@@ -352,6 +352,9 @@ enum SourceKind {
 enum Policy {
     Trained(Box<Trainer<TchActorCritic>>),
     /// Through ONNX Runtime, as a deployer runs it: `time_step` is each instance's reference frame.
+    /// (A trial from a segment's first frame `s > 0` starts, as the environment does, from zero
+    /// previous actions, which the graph reads as a deployer's output at step `s − 1`: its first
+    /// step differs from the checkpoint's by that step's action offset.)
     Exported(Box<OnnxPolicy>),
 }
 
