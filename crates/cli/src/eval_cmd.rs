@@ -100,8 +100,14 @@ pub struct EpisodeResult {
     pub success: bool,
     pub steps: usize,
     pub end: Ending,
+    /// With [`Ending::EndEffectorHeight`]: which one ("left hand", …, "right foot").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_effector: Option<String>,
     pub errors: Errors,
 }
+
+/// The task's end effectors' roles, in its order: hands, then feet.
+const END_EFFECTOR_ROLES: [&str; 4] = ["left hand", "right hand", "left foot", "right foot"];
 
 #[derive(Debug, Clone, Serialize)]
 pub struct EvalReport {
@@ -237,8 +243,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         joint_names: robot.joint_names().to_vec(),
         upper_joints: robot.joint_group("upper_body").unwrap_or_default(),
         lower_joints: robot.joint_group("lower_body").unwrap_or_default(),
-        // The task's end effectors, in its order: hands, then feet.
-        end_effector_names: ["left hand", "right hand", "left foot", "right foot"]
+        end_effector_names: END_EFFECTOR_ROLES
             .iter()
             .zip(&env.env.spec().end_effectors)
             .map(|(role, &b)| format!("{role} ({})", robot.body_names()[b]))
@@ -495,12 +500,13 @@ impl Scorer {
         let last = frames.end.min(reference.frames()) - 1;
         let mut sums = vec![Sums::default(); n];
         let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
-        let finish = |s: &Sums, end: Ending| {
+        let finish = |s: &Sums, end: Ending, end_effector: Option<String>| {
             let k = s.steps.max(1) as f64;
             EpisodeResult {
                 success: end.success(),
                 steps: s.steps + 1,
                 end,
+                end_effector,
                 errors: Errors {
                     body_pos_m: s.all / k,
                     upper_body_pos_m: s.upper / k,
@@ -518,7 +524,13 @@ impl Scorer {
                     continue;
                 }
                 if let Some(end) = Ending::of(env.env.dones()[i]) {
-                    results[i] = Some(finish(&sums[i], end));
+                    let end_effector = (end == Ending::EndEffectorHeight)
+                        .then(|| env.env.failed_end_effector(i))
+                        .flatten()
+                        .and_then(|body| self.end_effectors.iter().position(|&e| e == body))
+                        .and_then(|k| END_EFFECTOR_ROLES.get(k))
+                        .map(|role| (*role).to_owned());
+                    results[i] = Some(finish(&sums[i], end, end_effector));
                     continue;
                 }
                 let frame = env.env.frame(i);
@@ -554,7 +566,7 @@ impl Scorer {
                     first.torques.extend_from_slice(env.env.actuator_force(i));
                 }
                 if frame >= last && frames.end < reference.frames() {
-                    results[i] = Some(finish(&sums[i], Ending::SegmentEnd));
+                    results[i] = Some(finish(&sums[i], Ending::SegmentEnd, None));
                 }
             }
             if results.iter().all(Option::is_some) {
@@ -565,21 +577,29 @@ impl Scorer {
     }
 }
 
-/// How the trials ended, most common first, with each kind's mean length: "13 × hand or foot
-/// height off (mean 52 steps), 3 × anchor height off (mean 40 steps)".
+/// How the trials ended, most common first, with each kind's mean length and, for end effectors,
+/// which: "13 × hand or foot height off (mean 52 steps: left hand 9, right foot 4), 3 × anchor
+/// height off (mean 40 steps)".
 fn endings(episodes: &[EpisodeResult]) -> String {
-    let mut kinds: std::collections::BTreeMap<Ending, (usize, usize)> = Default::default();
+    let mut kinds: std::collections::BTreeMap<Ending, Vec<&EpisodeResult>> = Default::default();
     for e in episodes {
-        let (count, steps) = kinds.entry(e.end).or_default();
-        *count += 1;
-        *steps += e.steps;
+        kinds.entry(e.end).or_default().push(e);
     }
     let mut kinds: Vec<_> = kinds.into_iter().collect();
-    kinds.sort_by_key(|&(end, (count, _))| (std::cmp::Reverse(count), end));
+    kinds.sort_by_key(|(end, trials)| (std::cmp::Reverse(trials.len()), *end));
     kinds
         .iter()
-        .map(|(end, (count, steps))| {
-            format!("{count} × {} (mean {:.0} steps)", end.describe(), *steps as f64 / *count as f64)
+        .map(|(end, trials)| {
+            let mean = trials.iter().map(|e| e.steps).sum::<usize>() as f64 / trials.len() as f64;
+            let mut which: Vec<(&str, usize)> = END_EFFECTOR_ROLES
+                .iter()
+                .map(|&role| (role, trials.iter().filter(|e| e.end_effector.as_deref() == Some(role)).count()))
+                .filter(|&(_, n)| n > 0)
+                .collect();
+            which.sort_by_key(|&(_, n)| std::cmp::Reverse(n));
+            let which: Vec<String> = which.iter().map(|(role, n)| format!("{role} {n}")).collect();
+            let which = if which.is_empty() { String::new() } else { format!(": {}", which.join(", ")) };
+            format!("{} × {} (mean {mean:.0} steps{which})", trials.len(), end.describe())
         })
         .collect::<Vec<_>>()
         .join(", ")

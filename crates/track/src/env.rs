@@ -147,6 +147,9 @@ struct Instance {
     undesired_bodies: usize,
     /// Scratch: per body, in a forbidden contact (first n), in an undesired contact (next n).
     contact_flags: Vec<bool>,
+    /// The end effector whose height ended the last episode that ended on one (diagnostic only:
+    /// not in snapshots).
+    failed_end_effector: Option<usize>,
     times: PhaseTimes,
 }
 
@@ -257,6 +260,7 @@ impl TrackingEnv {
                     forbidden_links: 0,
                     undesired_bodies: 0,
                     contact_flags: vec![false; 2 * n],
+                    failed_end_effector: None,
                     times: PhaseTimes::default(),
                 }
             })
@@ -404,6 +408,13 @@ impl TrackingEnv {
     /// Instance `i`'s physics model (randomized, with payloads).
     pub fn model(&self, i: usize) -> &MjModel {
         self.instances[i].data.model()
+    }
+
+    /// The end effector (body index) whose height error ended instance `i`'s last episode that
+    /// ended on an end effector's height ([`Failure::EndEffectorHeight`]); `None` before any did
+    /// (and after a restore from a snapshot, which does not hold it).
+    pub fn failed_end_effector(&self, i: usize) -> Option<usize> {
+        self.instances[i].failed_end_effector
     }
 
     /// The reference frame instance `i` is at.
@@ -623,6 +634,9 @@ impl Instance {
         let started = Instant::now();
         let terms = self.reward(shared);
         let failure = if diverged { Some(Failure::Diverged) } else { self.failure(shared) };
+        if failure == Some(Failure::EndEffectorHeight) {
+            self.failed_end_effector = self.worst_end_effector(shared);
+        }
         let done = match failure {
             Some(f) => Done::Terminated(f),
             None if self.frame + 1 >= shared.reference.frames() => Done::Truncated(Truncation::EndOfReference),
@@ -785,6 +799,13 @@ impl Instance {
             return Some(Failure::EndEffectorHeight);
         }
         None
+    }
+
+    /// The end effector (body index) furthest from its reference height.
+    fn worst_end_effector(&self, shared: &Shared) -> Option<usize> {
+        let reference = shared.reference.bodies(self.frame);
+        let off = |e: usize| (reference.pos[e].z - self.robot.pos[e].z).abs();
+        shared.spec.end_effectors.iter().copied().max_by(|&a, &b| off(a).total_cmp(&off(b)))
     }
 
     fn write_metrics(&self, shared: &Shared, out: &mut [f32]) {

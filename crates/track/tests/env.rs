@@ -217,6 +217,37 @@ fn random_actions_terminate_and_reset_cleanly() {
 }
 
 #[test]
+fn an_end_effector_termination_names_the_hand_that_left_its_height() {
+    let robot = g1();
+    let reference = standing(&robot, 4.0);
+    let mut config = quiet(EnvConfig::default());
+    config.termination.anchor_height_m = None;
+    config.termination.anchor_tilt = None;
+    let mut env = TrackingEnv::new(&robot, reference, config, 2).unwrap();
+    let hands = [&env.spec().end_effectors[0], &env.spec().end_effectors[1]].map(|&b| robot.body_names()[b].clone());
+    assert_eq!(hands, ["left_wrist_yaw_link", "right_wrist_yaw_link"]);
+    // Instance 0 swings its left arm up, instance 1 its right.
+    let shoulder = |name: &str| robot.joint_names().iter().position(|j| j == name).unwrap();
+    let mut actions = vec![0.0f32; 2 * 29];
+    actions[shoulder("left_shoulder_pitch_joint")] = -12.0;
+    actions[29 + shoulder("right_shoulder_pitch_joint")] = -12.0;
+    let mut ended = [None, None];
+    for _ in 0..100 {
+        env.step(&actions);
+        for (i, end) in ended.iter_mut().enumerate() {
+            if end.is_none() && env.dones()[i].is_done() {
+                *end = Some((env.dones()[i], env.failed_end_effector(i).map(|b| robot.body_names()[b].clone())));
+            }
+        }
+    }
+    for (i, hand) in hands.iter().enumerate() {
+        let (done, body) = ended[i].clone().unwrap_or_else(|| panic!("instance {i} never ended"));
+        assert_eq!(done, Done::Terminated(Failure::EndEffectorHeight), "instance {i}");
+        assert_eq!(body.as_deref(), Some(hand.as_str()), "instance {i}");
+    }
+}
+
+#[test]
 fn episodes_truncate_at_the_time_limit_and_at_the_end_of_the_reference() {
     let robot = g1();
     let mut config = quiet(EnvConfig::default());
