@@ -269,6 +269,11 @@ pub struct InitNoise {
     /// Root linear velocity x, y, z (m/s) and angular roll, pitch, yaw rates (rad/s).
     pub root_lin_vel: [f64; 3],
     pub root_ang_vel: [f64; 3],
+    /// Lift a start the noise moved into the floor by its deepest penetration. A body lying on the
+    /// floor tips into it under the root's roll and pitch (0.1 rad moves the far end of a lying G1
+    /// by 0.1 m), and MuJoCo then throws it out within a few steps; `false` keeps the raw noise
+    /// (BeyondMimic's).
+    pub clear_floor: bool,
 }
 
 impl Default for InitNoise {
@@ -279,6 +284,7 @@ impl Default for InitNoise {
             joint_pos_rad: 0.1,
             root_lin_vel: [0.5, 0.5, 0.2],
             root_ang_vel: [0.52, 0.52, 0.78],
+            clear_floor: true,
         }
     }
 }
@@ -291,7 +297,13 @@ impl InitNoise {
             joint_pos_rad: 0.0,
             root_lin_vel: [0.0; 3],
             root_ang_vel: [0.0; 3],
+            clear_floor: true,
         }
+    }
+
+    /// Whether the noise moves the pose (not only the velocities).
+    pub fn moves_pose(&self) -> bool {
+        self.root_pos_m.iter().chain(&self.root_rot_rad).any(|&h| h > 0.0) || self.joint_pos_rad > 0.0
     }
 }
 

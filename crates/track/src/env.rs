@@ -578,6 +578,19 @@ impl Instance {
         for (j, (&index, range)) in shared.qpos_index.iter().zip(&shared.spec.joint_range).enumerate() {
             qpos[index] = (reference.joint_pos(frame)[j] + joint_noise[j]).clamp(range[0], range[1]);
         }
+        if noise.clear_floor && noise.moves_pose() {
+            self.data.step1();
+            let geom_body = self.data.model().geom_bodyid();
+            let on_world = |g: i32| geom_body[g as usize] == 0;
+            let deepest = self
+                .data
+                .contact()
+                .iter()
+                .filter(|c| on_world(c.geom[0]) || on_world(c.geom[1]))
+                .map(|c| c.dist)
+                .fold(0.0, f64::min);
+            self.data.qpos_mut()[2] -= deepest;
+        }
         let omega_local = root_quat.inverse() * ang;
         let qvel = self.data.qvel_mut();
         qvel[..3].copy_from_slice(lin.as_slice());

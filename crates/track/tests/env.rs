@@ -248,6 +248,46 @@ fn an_end_effector_termination_names_the_hand_that_left_its_height() {
 }
 
 #[test]
+fn noisy_starts_are_lifted_out_of_the_floor() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let model = robot.compile_physics_model().unwrap();
+    let mut data = MjData::new(&model);
+    let world = |g: i32| model.geom_bodyid()[g as usize] == 0;
+    // The deepest penetration into the floor of each instance's start, and its root height.
+    let mut starts = |clear_floor: bool| -> Vec<(f64, f64)> {
+        let mut config = quiet(EnvConfig::default());
+        // Rolls and pitches of up to 0.3 rad about the pelvis put a foot 2–4 cm into the floor.
+        config.init = understudy_track::InitNoise {
+            root_rot_rad: [0.3, 0.3, 0.0],
+            clear_floor,
+            ..understudy_track::InitNoise::none()
+        };
+        let env = TrackingEnv::new(&robot, reference.clone(), config, 8).unwrap();
+        (0..8)
+            .map(|i| {
+                data.qpos_mut().copy_from_slice(env.qpos(i));
+                data.forward();
+                let deepest = data
+                    .contact()
+                    .iter()
+                    .filter(|c| world(c.geom[0]) || world(c.geom[1]))
+                    .map(|c| c.dist)
+                    .fold(0.0, f64::min);
+                (deepest, env.qpos(i)[2])
+            })
+            .collect()
+    };
+    let (raw, lifted) = (starts(false), starts(true));
+    assert!(raw.iter().any(|&(d, _)| d < -0.01), "{raw:?}");
+    for ((d_raw, z_raw), (d, z)) in raw.iter().zip(&lifted) {
+        // The same draw, raised by exactly its penetration.
+        assert!(*d > -1e-9, "still {d} m into the floor");
+        assert!((z - z_raw + d_raw).abs() < 1e-9, "lifted {} m for a penetration of {}", z - z_raw, -d_raw);
+    }
+}
+
+#[test]
 fn episodes_truncate_at_the_time_limit_and_at_the_end_of_the_reference() {
     let robot = g1();
     let mut config = quiet(EnvConfig::default());
