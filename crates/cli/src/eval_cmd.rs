@@ -11,7 +11,9 @@ use std::sync::Arc;
 use serde::Serialize;
 use understudy_learn::{TchActorCritic, Trainer, VecEnv};
 use understudy_motion::{Quat, RobotMotion, Vec3};
-use understudy_track::{ActionBase, Done, EnvConfig, Failure as TrackFailure, Payload, TrackingReference, Truncation};
+use understudy_track::{
+    ActionBase, Bodies, Done, EnvConfig, Failure as TrackFailure, Payload, TrackingReference, Truncation, reanchor,
+};
 
 use crate::failure::{Failure, Outcome};
 use crate::onnx_policy::{ENV_CONFIG_KEY, OnnxPolicy, is_onnx_file};
@@ -46,6 +48,12 @@ pub struct Errors {
     pub lower_body_pos_m: f64,
     pub joint_pos_rad: f64,
     pub end_effector_pos_m: f64,
+    /// The body errors against the reference moved onto the robot as BeyondMimic's reward and
+    /// metrics compare them: anchors coinciding horizontally, headings aligned, heights kept. What
+    /// is left is the pose's error, not the drift over the floor.
+    pub anchored_body_pos_m: f64,
+    pub anchored_upper_body_pos_m: f64,
+    pub anchored_lower_body_pos_m: f64,
 }
 
 /// How a trial ended.
@@ -198,6 +206,7 @@ struct Sums {
     lower: f64,
     joints: f64,
     ee: f64,
+    anchored: [f64; 3],
     steps: usize,
 }
 
@@ -337,6 +346,9 @@ fn mean_errors(episodes: &[EpisodeResult]) -> Errors {
         lower_body_pos_m: mean(|e| e.lower_body_pos_m),
         joint_pos_rad: mean(|e| e.joint_pos_rad),
         end_effector_pos_m: mean(|e| e.end_effector_pos_m),
+        anchored_body_pos_m: mean(|e| e.anchored_body_pos_m),
+        anchored_upper_body_pos_m: mean(|e| e.anchored_upper_body_pos_m),
+        anchored_lower_body_pos_m: mean(|e| e.anchored_lower_body_pos_m),
     }
 }
 
@@ -449,6 +461,7 @@ impl Source {
 /// effectors, and the joints' positions in `qpos`.
 struct Scorer {
     body_count: usize,
+    anchor: usize,
     end_effectors: Vec<usize>,
     is_lower: Vec<bool>,
     lower_count: usize,
@@ -471,12 +484,38 @@ impl Scorer {
         let lower_count = is_lower.iter().filter(|&&l| l).count().max(1);
         Self {
             body_count: spec.body_count,
+            anchor: spec.anchor,
             end_effectors: spec.end_effectors.clone(),
             upper_count: (spec.body_count - lower_count).max(1),
             is_lower,
             lower_count,
             qpos_index: robot.joints().iter().map(|j| j.qpos_index).collect(),
         }
+    }
+
+    /// Adds one step's errors: the robot's bodies and joints (`qpos`, MuJoCo layout) against the
+    /// reference's at the same frame.
+    fn add_step(&self, s: &mut Sums, robot: Bodies<'_>, target: Bodies<'_>, qpos: &[f64], joints: &[f64]) {
+        let share = |b: usize| if self.is_lower[b] { self.lower_count } else { self.upper_count } as f64;
+        for (b, (p, q)) in robot.pos.iter().zip(target.pos).enumerate() {
+            let d = (p - q).norm();
+            s.all += d / self.body_count as f64;
+            let anchored = (p - reanchor(target, robot, self.anchor, b).0).norm();
+            s.anchored[0] += anchored / self.body_count as f64;
+            if self.is_lower[b] {
+                s.lower += d / share(b);
+                s.anchored[2] += anchored / share(b);
+            } else {
+                s.upper += d / share(b);
+                s.anchored[1] += anchored / share(b);
+            }
+        }
+        for &e in &self.end_effectors {
+            s.ee += (robot.pos[e] - target.pos[e]).norm() / self.end_effectors.len() as f64;
+        }
+        s.joints += self.qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
+            / joints.len().max(1) as f64;
+        s.steps += 1;
     }
 
     /// One trial per instance from reference frame `frames.start`, with the deterministic policy,
@@ -513,6 +552,9 @@ impl Scorer {
                     lower_body_pos_m: s.lower / k,
                     joint_pos_rad: s.joints / k,
                     end_effector_pos_m: s.ee / k,
+                    anchored_body_pos_m: s.anchored[0] / k,
+                    anchored_upper_body_pos_m: s.anchored[1] / k,
+                    anchored_lower_body_pos_m: s.anchored[2] / k,
                 },
             }
         };
@@ -536,24 +578,9 @@ impl Scorer {
                 let frame = env.env.frame(i);
                 let target = reference.bodies(frame);
                 let actual = env.env.body_positions(i);
-                let s = &mut sums[i];
-                for (b, (p, q)) in actual.iter().zip(target.pos).enumerate() {
-                    let d = (p - q).norm();
-                    s.all += d / self.body_count as f64;
-                    if self.is_lower[b] {
-                        s.lower += d / self.lower_count as f64;
-                    } else {
-                        s.upper += d / self.upper_count as f64;
-                    }
-                }
-                for &e in &self.end_effectors {
-                    s.ee += (actual[e] - target.pos[e]).norm() / self.end_effectors.len() as f64;
-                }
                 let qpos = env.env.qpos(i);
                 let joints = reference.joint_pos(frame);
-                s.joints += self.qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
-                    / joints.len() as f64;
-                s.steps += 1;
+                self.add_step(&mut sums[i], env.env.bodies(i), target, qpos, joints);
                 if let (0, Some(first)) = (i, first.as_deref_mut()) {
                     first.root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
                     first
@@ -654,6 +681,12 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
     println!("    lower body           {:>7.3} m", report.errors.lower_body_pos_m);
     println!("  joint position error   {:>7.3} rad", report.errors.joint_pos_rad);
     println!("  end-effector error     {:>7.3} m", report.errors.end_effector_pos_m);
+    println!(
+        "  body MAE, anchored     {:>7.3} m  (upper {:.3}, lower {:.3}; BeyondMimic's: anchors together, drift left out)",
+        report.errors.anchored_body_pos_m,
+        report.errors.anchored_upper_body_pos_m,
+        report.errors.anchored_lower_body_pos_m
+    );
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
     println!("  ended                  {}", endings(&report.per_episode));
@@ -677,4 +710,54 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use understudy_motion::Fps;
+    use understudy_track::BodyBuffer;
+
+    /// The reference's bodies at `frame`, moved rigidly: rotated by `yaw` about the anchor, then
+    /// shifted by `shift`.
+    fn moved(reference: &TrackingReference, frame: usize, anchor: usize, yaw: f64, shift: Vec3) -> BodyBuffer {
+        let target = reference.bodies(frame);
+        let turn = Quat::from_axis_angle(&Vec3::z_axis(), yaw);
+        let pivot = target.pos[anchor];
+        let mut out = BodyBuffer::with_len(target.pos.len());
+        for b in 0..target.pos.len() {
+            out.pos[b] = pivot + turn * (target.pos[b] - pivot) + shift;
+            out.quat[b] = turn * target.quat[b];
+        }
+        out
+    }
+
+    #[test]
+    fn anchored_errors_leave_out_drift_over_the_floor_and_keep_height() {
+        let robot = understudy_robot::Robot::from_name("g1").unwrap();
+        let reference = TrackingReference::standing(&robot, 1.0, Fps::new(50.0).unwrap()).unwrap();
+        let env = understudy_track::TrackingEnv::new(
+            &robot,
+            Arc::new(reference.clone()),
+            understudy_track::EnvConfig::beyond_mimic(),
+            1,
+        )
+        .unwrap();
+        let scorer = Scorer::new(&robot, env.spec());
+        let qpos = env.qpos(0).to_vec();
+        let joints: Vec<f64> = scorer.qpos_index.iter().map(|&k| qpos[k]).collect();
+        let errors = |yaw: f64, shift: Vec3| {
+            let body = moved(&reference, 0, scorer.anchor, yaw, shift);
+            let mut s = Sums::default();
+            scorer.add_step(&mut s, body.view(), reference.bodies(0), &qpos, &joints);
+            (s.all, s.anchored)
+        };
+        // Walked off 0.36 m and turned half a radian: all of the world error, none of the anchored.
+        let (world, anchored) = errors(0.5, Vec3::new(0.3, -0.2, 0.0));
+        assert!(world > 0.3, "{world}");
+        assert!(anchored.iter().all(|&e| e < 1e-12), "{anchored:?}");
+        // Sunk 0.1 m: heights are kept, so both see it, on every body.
+        let (world, anchored) = errors(0.0, Vec3::new(0.0, 0.0, -0.1));
+        assert!((world - 0.1).abs() < 1e-12 && anchored.iter().all(|&e| (e - 0.1).abs() < 1e-12), "{anchored:?}");
+    }
 }

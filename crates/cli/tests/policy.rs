@@ -223,7 +223,16 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     assert_eq!(report["payload_kg"], 0.5);
     let success = report["success_rate"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&success));
-    for key in ["body_pos_m", "upper_body_pos_m", "lower_body_pos_m", "joint_pos_rad", "end_effector_pos_m"] {
+    for key in [
+        "body_pos_m",
+        "upper_body_pos_m",
+        "lower_body_pos_m",
+        "joint_pos_rad",
+        "end_effector_pos_m",
+        "anchored_body_pos_m",
+        "anchored_upper_body_pos_m",
+        "anchored_lower_body_pos_m",
+    ] {
         let value = report["errors"][key].as_f64().unwrap();
         assert!(value.is_finite() && value > 0.0 && value < 2.0, "{key} = {value}");
     }

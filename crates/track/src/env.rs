@@ -25,7 +25,7 @@ use crate::action_base::action_base_offsets;
 use crate::config::{EnvConfig, Push, RewardSet};
 use crate::geometry::{from_rpy, projected_gravity_z};
 use crate::observation::{ObsContext, ObservationLayout};
-use crate::reference::{BodyBuffer, TrackingReference};
+use crate::reference::{Bodies, BodyBuffer, TrackingReference};
 use crate::reward::{BEYOND_MIMIC_TERMS, RewardTerms, SEED_TERMS, beyond_mimic_reward, seed_reward};
 use crate::sampler::StartSampler;
 use crate::task::{RootRelative, Snapshot, TaskSpec};
@@ -438,6 +438,11 @@ impl TrackingEnv {
     /// World positions of instance `i`'s bodies at its current state.
     pub fn body_positions(&self, i: usize) -> &[Vec3] {
         &self.instances[i].robot.pos
+    }
+
+    /// Instance `i`'s bodies (world poses and velocities) at its current state.
+    pub fn bodies(&self, i: usize) -> Bodies<'_> {
+        self.instances[i].robot.view()
     }
 
     /// Overwrites instance `i`'s state (MuJoCo layout) and recomputes its observations. For
