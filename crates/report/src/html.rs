@@ -188,14 +188,15 @@ fn task_section(out: &mut String, task: &TaskReport) -> Result<(), FigureError> 
     if let Some(e) = &task.evaluation {
         let _ = writeln!(
             out,
-            "<h3>Evaluation</h3><table><tr><th>episodes</th><th>success</th><th>body MAE m</th><th>upper m</th><th>lower m</th><th>joint rad</th><th>end effector m</th></tr>\n<tr><td class=\"num\">{}</td><td class=\"num\">{:.0} %</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td></tr></table>",
+            "<h3>Evaluation</h3><table><tr><th>episodes</th><th>success</th><th>body MAE m</th><th>upper m</th><th>lower m</th><th>joint rad</th><th>end effector m</th><th>body MAE anchored m</th></tr>\n<tr><td class=\"num\">{}</td><td class=\"num\">{:.0} %</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td><td class=\"num\">{:.3}</td></tr></table>",
             e.episodes,
             100.0 * e.success_rate,
             e.body_pos_m,
             e.upper_body_pos_m,
             e.lower_body_pos_m,
             e.joint_pos_rad,
-            e.end_effector_pos_m
+            e.end_effector_pos_m,
+            e.anchored_body_pos_m
         );
         if !e.segments.is_empty() {
             let _ = writeln!(

@@ -135,6 +135,10 @@ pub struct EvaluationReport {
     pub lower_body_pos_m: f64,
     pub joint_pos_rad: f64,
     pub end_effector_pos_m: f64,
+    /// The body error with the reference moved onto the robot's anchor (BeyondMimic's measure:
+    /// drift over the floor left out).
+    #[serde(default)]
+    pub anchored_body_pos_m: f64,
     /// One joint of the first episode, reference against policy.
     pub trace: Option<JointTrace>,
     /// A stitched sequence's segments, each evaluated from its own first frame.

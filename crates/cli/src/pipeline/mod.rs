@@ -621,6 +621,7 @@ fn task_stages(
             lower_body_pos_m: e.errors.lower_body_pos_m,
             joint_pos_rad: e.errors.joint_pos_rad,
             end_effector_pos_m: e.errors.end_effector_pos_m,
+            anchored_body_pos_m: e.errors.anchored_body_pos_m,
             segments: e
                 .per_segment
                 .iter()
