@@ -188,6 +188,12 @@ enum Command {
         /// PPO config TOML (default: BeyondMimic's hyperparameters).
         #[arg(long)]
         ppo_config: Option<PathBuf>,
+        /// Start a new run from another run's checkpoint (RUN or RUN/checkpoints/iter_N): its
+        /// policy, normalizers, iteration, samples and learning rate, under this run's
+        /// --env-config and --ppo-config (same network sizes). To change the KL target, the
+        /// sampling or the rewards partway, or to fine-tune on another motion.
+        #[arg(long)]
+        init_from: Option<PathBuf>,
         /// Threads for physics and networks (default: one per core).
         #[arg(long)]
         threads: Option<usize>,
@@ -490,6 +496,7 @@ fn main() -> ExitCode {
             keep_every,
             env_config,
             ppo_config,
+            init_from,
             threads,
             read,
         } => train_cmd::run(&train_cmd::TrainArgs {
@@ -502,6 +509,7 @@ fn main() -> ExitCode {
             keep_every,
             env_config: env_config.as_deref(),
             ppo_config: ppo_config.as_deref(),
+            init_from: init_from.as_deref(),
             threads,
             read: &read,
         }),

@@ -1,7 +1,8 @@
 //! A training run's folder, and the tracking environment as the learner sees it.
 //!
 //! ```text
-//! RUN_DIR/run.json            motion (path and SHA-256), robot, instances
+//! RUN_DIR/run.json            motion (path and SHA-256), robot, instances, the checkpoint it
+//!                             branched from (`train --init-from`)
 //! RUN_DIR/env.toml            the environment config the policy was trained in
 //! RUN_DIR/ppo.toml            the PPO config
 //! RUN_DIR/checkpoints/iter_N/ policy.safetensors + trainer.json (the newest two are kept)
@@ -43,6 +44,17 @@ pub struct RunSpec {
     /// Frame rate assumed for motion files that store none (CSV).
     pub input_fps: f64,
     pub envs: usize,
+    /// The checkpoint this run branched from (`train --init-from`), if it did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<InitFrom>,
+}
+
+/// Where a branched run started: another run's checkpoint, its iteration and samples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InitFrom {
+    pub checkpoint: PathBuf,
+    pub iteration: u64,
+    pub samples: u64,
 }
 
 /// A run folder, read back.

@@ -1,6 +1,7 @@
 //! `understudy train MOTION -o RUN_DIR`: a tracking policy for one robot motion (or stitched
 //! sequence), by PPO in the tracking environment. Re-running the same command resumes from the
-//! newest checkpoint; Ctrl-C finishes the iteration, saves, and stops.
+//! newest checkpoint; Ctrl-C finishes the iteration, saves, and stops. `--init-from` starts a new
+//! run from another's checkpoint under new settings.
 
 use std::io::Write;
 use std::path::Path;
@@ -8,13 +9,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use understudy_learn::{IterationStats, TchActorCritic, Trainer, VecEnv};
+use understudy_learn::{IterationStats, PpoConfig, TchActorCritic, Trainer, TrainerState, VecEnv};
 use understudy_track::{EnvSnapshot, TrackingReference};
 
 use crate::ReadArgs;
 use crate::failure::{Failure, Outcome};
 use crate::policy_run::{
-    CURVES_FILE, ENV_FILE, PPO_FILE, RUN_FILE, Run, RunSpec, TrackingTask, checkpoint_dir, checkpoint_of_run,
+    CURVES_FILE, ENV_FILE, InitFrom, PPO_FILE, RUN_FILE, Run, RunSpec, TrackingTask, checkpoint_dir, checkpoint_of_run,
     checkpoints, control_fps, env_config_file, latest_checkpoint, load_motion, new_trainer, ppo_config_file,
     sha256_file, tracking_env, write_text, write_training_figures,
 };
@@ -33,6 +34,8 @@ pub struct TrainArgs<'a> {
     pub keep_every: u64,
     pub env_config: Option<&'a Path>,
     pub ppo_config: Option<&'a Path>,
+    /// Another run (or one of its checkpoints) a new run starts from.
+    pub init_from: Option<&'a Path>,
     pub threads: Option<usize>,
     pub read: &'a ReadArgs,
 }
@@ -140,6 +143,55 @@ fn curves_until(path: &Path, iteration: u64) -> (Vec<String>, f64) {
     (rows, wall)
 }
 
+/// The checkpoint `train --init-from PATH` starts from: PATH's pinned or newest one, whose networks
+/// must be the sizes `ppo` asks for.
+fn source_checkpoint(path: &Path, ppo: &PpoConfig) -> Result<InitFrom, Failure> {
+    let source = Run::open(path)?;
+    let (iteration, checkpoint) = source.checkpoint().ok_or_else(|| {
+        Failure::new(
+            format!("{} holds no checkpoint to start from", path.display()),
+            "train it first, or name one of its checkpoints/iter_N folders",
+        )
+    })?;
+    let state_path = checkpoint.join("trainer.json");
+    let state: TrainerState = std::fs::read_to_string(&state_path)
+        .map_err(|e| e.to_string())
+        .and_then(|text| serde_json::from_str(&text).map_err(|e| e.to_string()))
+        .map_err(|e| {
+            Failure::new(
+                format!("{}: {e}", state_path.display()),
+                "the checkpoint is damaged; name an older one (checkpoints/iter_N)",
+            )
+        })?;
+    let theirs = &state.config;
+    if theirs.actor_hidden != ppo.actor_hidden || theirs.critic_hidden != ppo.critic_hidden {
+        return Err(Failure::new(
+            format!(
+                "{} has networks {:?}/{:?}, this run's PPO config asks for {:?}/{:?}",
+                state_path.display(),
+                theirs.actor_hidden,
+                theirs.critic_hidden,
+                ppo.actor_hidden,
+                ppo.critic_hidden
+            ),
+            "give --ppo-config the source's actor_hidden and critic_hidden (its ppo.toml has them)",
+        ));
+    }
+    let checkpoint = std::path::absolute(&checkpoint).unwrap_or(checkpoint);
+    Ok(InitFrom { checkpoint, iteration, samples: state.samples })
+}
+
+/// A branched run's curves begin with its source run's rows up to the branch point (when the
+/// branch has none of its own yet), so its figures show the whole history.
+fn branch_curves(checkpoint: &Path, iteration: u64, curves_path: &Path) -> Outcome {
+    let Some((source_run, _)) = checkpoint_of_run(checkpoint) else { return Ok(()) };
+    if curves_path.exists() {
+        return Ok(());
+    }
+    let (rows, _) = curves_until(&source_run.join(CURVES_FILE), iteration);
+    if rows.is_empty() { Ok(()) } else { write_curves(curves_path, &rows) }
+}
+
 fn eta(secs: f64) -> String {
     let secs = secs.max(0.0) as u64;
     if secs >= 3600 {
@@ -170,6 +222,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         ));
     }
     let resuming = args.output.join(RUN_FILE).is_file();
+    let output_existed = args.output.exists();
     let run = if resuming {
         let run = Run::open(args.output)?;
         if run.spec.motion_sha256 != motion_sha256 {
@@ -183,19 +236,21 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
                 "train into a new folder (-o), or pass the run's own motion to resume it",
             ));
         }
-        if args.env_config.is_some() || args.ppo_config.is_some() {
-            eprintln!("note: resuming {}; its own env.toml and ppo.toml apply", args.output.display());
+        if args.env_config.is_some() || args.ppo_config.is_some() || args.init_from.is_some() {
+            eprintln!("note: resuming {}; its own env.toml, ppo.toml and starting point apply", args.output.display());
         }
         run
     } else {
         let env_config = env_config_file(args.env_config)?;
         let ppo = ppo_config_file(args.ppo_config)?;
+        let init_from = args.init_from.map(|path| source_checkpoint(path, &ppo)).transpose()?;
         let spec = RunSpec {
             motion: motion_path.clone(),
             motion_sha256,
             robot: args.read.robot.clone(),
             input_fps: args.read.input_fps,
             envs: args.envs,
+            init_from,
         };
         std::fs::create_dir_all(args.output).map_err(|e| {
             Failure::new(format!("cannot create {}: {e}", args.output.display()), "choose another -o folder")
@@ -215,6 +270,28 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         trainer.resume(&checkpoint)?;
         restore_environment(&mut env, &checkpoint)?;
         start_iteration = iteration;
+    } else if let Some(from) = &run.spec.init_from {
+        if let Err(e) = trainer.start_from(&from.checkpoint) {
+            if !resuming {
+                // Nothing of the new run is worth keeping: its configs would be resumed next time.
+                if output_existed {
+                    for file in [RUN_FILE, ENV_FILE, PPO_FILE] {
+                        let _ = std::fs::remove_file(run.dir.join(file));
+                    }
+                } else {
+                    let _ = std::fs::remove_dir_all(&run.dir);
+                }
+            }
+            return Err(e.into());
+        }
+        start_iteration = from.iteration;
+        branch_curves(&from.checkpoint, from.iteration, &run.dir.join(CURVES_FILE))?;
+        println!(
+            "starting from {} (iteration {}, {} samples) under this run's env.toml and ppo.toml; its episodes start afresh",
+            from.checkpoint.display(),
+            from.iteration,
+            from.samples
+        );
     }
     let target = args.iterations.unwrap_or(if args.budget_mins.is_some() { u64::MAX } else { 1000 });
     let steps_per_iteration = run.spec.envs * trainer.config().steps_per_env;

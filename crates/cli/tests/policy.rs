@@ -171,6 +171,59 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("not on this motion") && stderr.contains("hint:"), "{stderr}");
 
+    // A branch: a new run from this one's newest checkpoint, under another PPO config.
+    let branch_ppo = dir.path().join("branch_ppo.toml");
+    std::fs::write(
+        &branch_ppo,
+        "steps_per_env = 4\nepochs = 2\nminibatches = 2\nactor_hidden = [32]\ncritic_hidden = [32]\ndesired_kl = 0.02\n",
+    )
+    .unwrap();
+    let branch = dir.path().join("branch");
+    let branch_args = |init_from: &Path, ppo: &Path, until: &'static str| {
+        let mut args = vec!["train", s(&motion), "-o", s(&branch), "--iterations", until, "--init-from"];
+        args.extend([s(init_from), "--envs", "4", "--threads", "1", "--ppo-config", s(ppo)]);
+        args.iter().map(|a| a.to_string()).collect::<Vec<String>>()
+    };
+    fn as_strs(args: &[String]) -> Vec<&str> {
+        args.iter().map(String::as_str).collect()
+    }
+    let args = branch_args(&run, &branch_ppo, "5");
+    let out = ok(&as_strs(&args));
+    assert!(out.contains("starting from") && out.contains("iteration 3, 48 samples"), "{out}");
+    // Its curves begin with the source's three rows; its counts go on from there.
+    assert_eq!(curve_iterations(&branch), vec![1, 2, 3, 4, 5]);
+    let first_rows = |run: &Path| -> Vec<String> {
+        std::fs::read_to_string(run.join("training.csv")).unwrap().lines().take(4).map(str::to_owned).collect()
+    };
+    assert_eq!(first_rows(&branch), first_rows(&run));
+    let spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(branch.join("run.json")).unwrap()).unwrap();
+    assert_eq!(spec["init_from"]["iteration"], 3);
+    assert!(spec["init_from"]["checkpoint"].as_str().unwrap().ends_with("iter_000003"), "{spec}");
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(branch.join("checkpoints/iter_000005/trainer.json")).unwrap())
+            .unwrap();
+    assert_eq!((state["config"]["desired_kl"].as_f64(), state["config"]["epochs"].as_u64()), (Some(0.02), Some(2)));
+    assert_eq!(state["samples"], 5 * 16);
+    // Re-running resumes the branch from its own checkpoint, not from the source again.
+    let out = ok(&as_strs(&branch_args(&run, &branch_ppo, "6")));
+    assert!(out.contains("resuming from iteration 5") && !out.contains("starting from"), "{out}");
+
+    // A source without a checkpoint, and one whose networks differ, are refused before any run
+    // folder is written.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let wide_ppo = dir.path().join("wide_ppo.toml");
+    std::fs::write(&wide_ppo, "steps_per_env = 4\nactor_hidden = [16]\ncritic_hidden = [16]\n").unwrap();
+    for (source, ppo, expected) in [(&empty, &branch_ppo, "run.json"), (&run, &wide_ppo, "[16]")] {
+        let _ = std::fs::remove_dir_all(&branch);
+        let out = understudy(&as_strs(&branch_args(source, ppo, "5")));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(expected) && stderr.contains("hint:"), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(!branch.exists(), "a refused branch leaves no run folder");
+    }
+
     let onnx = dir.path().join("policy.onnx");
     let out = ok(&["export", s(&run), "-o", s(&onnx)]);
     assert!(out.contains("iteration 3") && out.contains("obs 599 → actions 29"), "{out}");

@@ -386,6 +386,29 @@ impl<B: ActorCritic> Trainer<B> {
 
     /// Continues from a folder [`Trainer::save`] wrote. The network sizes must be this trainer's.
     pub fn resume(&mut self, dir: &Path) -> Result<(), LearnError> {
+        self.state = self.load_checkpoint(dir)?;
+        Ok(())
+    }
+
+    /// Starts from a folder [`Trainer::save`] wrote under this trainer's own configuration: the
+    /// policy and critic (their weights, action std and optimizer moments), the normalizers, the
+    /// iteration and sample counts and the learning rate it had reached come from the checkpoint;
+    /// every hyperparameter (KL target, clip, epochs, …) is this trainer's. A branch of a run,
+    /// to change settings partway without starting over. The network sizes must be this trainer's.
+    pub fn start_from(&mut self, dir: &Path) -> Result<(), LearnError> {
+        let theirs = self.load_checkpoint(dir)?;
+        let config = self.state.config.clone();
+        let lr = match config.schedule {
+            LrSchedule::Adaptive => AdaptiveLr { lr: theirs.lr.lr, desired_kl: Some(config.desired_kl) },
+            LrSchedule::Fixed => AdaptiveLr { lr: config.learning_rate, desired_kl: None },
+        };
+        self.state = TrainerState { config, lr, ..theirs };
+        Ok(())
+    }
+
+    /// Loads the networks of the checkpoint in `dir` and returns its learner state, after checking
+    /// that its networks and observations are this trainer's.
+    fn load_checkpoint(&mut self, dir: &Path) -> Result<TrainerState, LearnError> {
         let state_path = dir.join(STATE_FILE);
         let bad = |message: String| LearnError::Checkpoint { path: state_path.clone(), message };
         let text = fs::read_to_string(&state_path).map_err(|e| bad(e.to_string()))?;
@@ -403,7 +426,6 @@ impl<B: ActorCritic> Trainer<B> {
             return Err(bad("observation sizes differ from this run's (another task or observation set?)".into()));
         }
         self.backend.load(&dir.join(POLICY_FILE))?;
-        self.state = state;
-        Ok(())
+        Ok(state)
     }
 }

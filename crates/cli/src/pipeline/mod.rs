@@ -583,6 +583,7 @@ fn task_stages(
             keep_every: 0,
             env_config: t.env_config.as_deref(),
             ppo_config: t.ppo_config.as_deref(),
+            init_from: None,
             threads: None,
             read,
         })
