@@ -153,32 +153,27 @@ fn source_checkpoint(path: &Path, ppo: &PpoConfig) -> Result<InitFrom, Failure> 
             "train it first, or name one of its checkpoints/iter_N folders",
         )
     })?;
-    let state_path = checkpoint.join("trainer.json");
-    let state: TrainerState = std::fs::read_to_string(&state_path)
-        .map_err(|e| e.to_string())
-        .and_then(|text| serde_json::from_str(&text).map_err(|e| e.to_string()))
-        .map_err(|e| {
-            Failure::new(
-                format!("{}: {e}", state_path.display()),
-                "the checkpoint is damaged; name an older one (checkpoints/iter_N)",
-            )
-        })?;
-    let theirs = &state.config;
-    if theirs.actor_hidden != ppo.actor_hidden || theirs.critic_hidden != ppo.critic_hidden {
-        return Err(Failure::new(
-            format!(
-                "{} has networks {:?}/{:?}, this run's PPO config asks for {:?}/{:?}",
-                state_path.display(),
-                theirs.actor_hidden,
-                theirs.critic_hidden,
-                ppo.actor_hidden,
-                ppo.critic_hidden
-            ),
+    let state = TrainerState::read(&checkpoint)?;
+    state.check_networks(ppo, &checkpoint).map_err(|e| {
+        Failure::new(
+            e.to_string(),
             "give --ppo-config the source's actor_hidden and critic_hidden (its ppo.toml has them)",
-        ));
-    }
+        )
+    })?;
     let checkpoint = std::path::absolute(&checkpoint).unwrap_or(checkpoint);
     Ok(InitFrom { checkpoint, iteration, samples: state.samples })
+}
+
+/// Removes what a new run wrote before failing to start (its configs would be resumed next time):
+/// the folder, if this run made it, else the run's own files in it.
+fn discard_new_run(dir: &Path, folder_existed: bool) {
+    if folder_existed {
+        for file in [RUN_FILE, ENV_FILE, PPO_FILE] {
+            let _ = std::fs::remove_file(dir.join(file));
+        }
+    } else {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
 
 /// A branched run's curves begin with its source run's rows up to the branch point (when the
@@ -273,14 +268,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     } else if let Some(from) = &run.spec.init_from {
         if let Err(e) = trainer.start_from(&from.checkpoint) {
             if !resuming {
-                // Nothing of the new run is worth keeping: its configs would be resumed next time.
-                if output_existed {
-                    for file in [RUN_FILE, ENV_FILE, PPO_FILE] {
-                        let _ = std::fs::remove_file(run.dir.join(file));
-                    }
-                } else {
-                    let _ = std::fs::remove_dir_all(&run.dir);
-                }
+                discard_new_run(&run.dir, output_existed);
             }
             return Err(e.into());
         }

@@ -28,6 +28,32 @@ pub struct TrainerState {
     pub critic_normalizer: Normalizer,
 }
 
+impl TrainerState {
+    /// The learner state saved in a checkpoint folder that [`Trainer::save`] wrote (its
+    /// `trainer.json`; the networks stay on disk).
+    pub fn read(dir: &Path) -> Result<Self, LearnError> {
+        let path = dir.join(STATE_FILE);
+        let bad = |message: String| LearnError::Checkpoint { path: path.clone(), message };
+        let text = fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
+        serde_json::from_str(&text).map_err(|e| bad(e.to_string()))
+    }
+
+    /// An error naming the checkpoint in `dir` unless its networks are the sizes `ours` asks for.
+    pub fn check_networks(&self, ours: &PpoConfig, dir: &Path) -> Result<(), LearnError> {
+        let theirs = &self.config;
+        if ours.actor_hidden == theirs.actor_hidden && ours.critic_hidden == theirs.critic_hidden {
+            return Ok(());
+        }
+        Err(LearnError::Checkpoint {
+            path: dir.join(STATE_FILE),
+            message: format!(
+                "networks {:?}/{:?} differ from this run's {:?}/{:?}",
+                theirs.actor_hidden, theirs.critic_hidden, ours.actor_hidden, ours.critic_hidden
+            ),
+        })
+    }
+}
+
 /// What one iteration did, for progress lines and training curves.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct IterationStats {
@@ -409,17 +435,9 @@ impl<B: ActorCritic> Trainer<B> {
     /// Loads the networks of the checkpoint in `dir` and returns its learner state, after checking
     /// that its networks and observations are this trainer's.
     fn load_checkpoint(&mut self, dir: &Path) -> Result<TrainerState, LearnError> {
-        let state_path = dir.join(STATE_FILE);
-        let bad = |message: String| LearnError::Checkpoint { path: state_path.clone(), message };
-        let text = fs::read_to_string(&state_path).map_err(|e| bad(e.to_string()))?;
-        let state: TrainerState = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        let (ours, theirs) = (&self.state.config, &state.config);
-        if ours.actor_hidden != theirs.actor_hidden || ours.critic_hidden != theirs.critic_hidden {
-            return Err(bad(format!(
-                "networks {:?}/{:?} differ from this run's {:?}/{:?}",
-                theirs.actor_hidden, theirs.critic_hidden, ours.actor_hidden, ours.critic_hidden
-            )));
-        }
+        let state = TrainerState::read(dir)?;
+        state.check_networks(&self.state.config, dir)?;
+        let bad = |message: String| LearnError::Checkpoint { path: dir.join(STATE_FILE), message };
         if state.actor_normalizer.dim() != self.backend.actor_dim()
             || state.critic_normalizer.dim() != self.backend.critic_dim()
         {
