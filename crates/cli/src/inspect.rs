@@ -6,6 +6,7 @@ use understudy_formats::any::AnyMotion;
 use crate::ReadArgs;
 use crate::failure::{Failure, Outcome};
 use crate::input;
+use crate::policy_run::control_fps;
 
 /// Self-colliding body pairs printed (the most frequent first); `--json` has them all.
 const SHOWN_SELF_COLLISIONS: usize = 5;
@@ -37,8 +38,24 @@ struct Report {
     /// measured as understudy's own.
     #[serde(skip_serializing_if = "Option::is_none")]
     plausibility: Option<understudy_retarget::Plausibility>,
+    /// Robot: whether its motors and the floor could perform the motion at all, frame by frame
+    /// at the control rate (the reference's inverse dynamics against the effort limits and the
+    /// floor's friction cones).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    dynamics: Option<Dynamics>,
     warnings: Vec<String>,
 }
+
+#[derive(Serialize)]
+struct Dynamics {
+    /// The rate the frames below are counted at (the trainer's control rate).
+    control_fps: f64,
+    #[serde(flatten)]
+    feasibility: understudy_track::Feasibility,
+}
+
+/// Joints over their effort limit printed (the most frames first); `--json` has them all.
+const SHOWN_OVER_EFFORT: usize = 3;
 
 #[derive(Serialize)]
 struct LimitViolation {
@@ -83,6 +100,7 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
         root_height_range_m: None,
         limit_violations: Vec::new(),
         plausibility: None,
+        dynamics: None,
         warnings: loaded.warnings.clone(),
     };
     match &loaded.motion {
@@ -106,6 +124,7 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
                 if let Ok(map) = understudy_retarget::RetargetMap::resolve(robot.name(), robot) {
                     report.plausibility = Some(understudy_retarget::assess(robot, &map, motion));
                 }
+                report.dynamics = dynamics(robot, motion);
             }
         }
     }
@@ -140,10 +159,61 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
     if let Some(p) = &report.plausibility {
         print_plausibility(p);
     }
+    if let Some(d) = &report.dynamics {
+        print_dynamics(d);
+    }
     for warning in &report.warnings {
         println!("  warning: {warning}");
     }
     Ok(())
+}
+
+/// The motion's demand on the robot at the trainer's control rate; `None` for a motion too short
+/// to differentiate.
+fn dynamics(robot: &understudy_robot::Robot, motion: &understudy_motion::RobotMotion) -> Option<Dynamics> {
+    let fps = control_fps(robot, &understudy_track::EnvConfig::default()).ok()?;
+    let reference = understudy_track::TrackingReference::new(robot, motion, &[], fps).ok()?;
+    Some(Dynamics { control_fps: fps.get(), feasibility: understudy_track::feasibility(robot, &reference) })
+}
+
+fn print_dynamics(d: &Dynamics) {
+    let f = &d.feasibility;
+    let at = |frame: usize| format!("{:.2} s", frame as f64 / d.control_fps);
+    if f.over_effort.is_empty() {
+        println!(
+            "  motors    within their limits (the most: {:.0} % of {}'s at {})",
+            100.0 * f.peak_effort_ratio,
+            f.peak_effort_joint,
+            at(f.peak_effort_frame)
+        );
+    }
+    for o in f.over_effort.iter().take(SHOWN_OVER_EFFORT) {
+        println!(
+            "  motors    {} needs up to {:.1}× its {:.0} N·m (at {}), over it in {} frames from {}",
+            o.joint,
+            o.worst_ratio,
+            o.effort_limit_nm,
+            at(o.worst_frame),
+            o.frames,
+            at(o.first_frame)
+        );
+    }
+    if f.over_effort.len() > SHOWN_OVER_EFFORT {
+        println!("  motors    … {} more joints (--json lists them all)", f.over_effort.len() - SHOWN_OVER_EFFORT);
+    }
+    match f.first_unsupported_frame {
+        None => println!("  support   the floor carries every frame"),
+        Some(first) => println!(
+            "  support   the floor cannot carry {} of {} frames, from {} (up to {:.0} N at {}, {:.0} N·m at {} left over)",
+            f.unsupported_frames,
+            f.frames,
+            at(first),
+            f.worst_unsupported_force_n,
+            at(f.worst_unsupported_force_frame),
+            f.worst_unsupported_torque_nm,
+            at(f.worst_unsupported_torque_frame)
+        ),
+    }
 }
 
 fn print_plausibility(p: &understudy_retarget::Plausibility) {

@@ -74,6 +74,35 @@ fn inspect_json_reports_format_frames_fps() {
 }
 
 #[test]
+fn inspect_says_what_a_get_up_asks_of_the_motors_and_the_floor() {
+    let dir = understudy_testdata::scratch_dir("cli_dynamics");
+    let (bvh, npz) = (
+        understudy_testdata::shared_data().join("mocap/lafan1/CLIP_fallAndGetUp1_subject1_680_800.bvh"),
+        dir.join("getup.npz"),
+    );
+    ok(&["retarget", s(&bvh), "-o", s(&npz)]);
+    let json: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&npz), "--json"])).unwrap();
+    let dynamics = &json["dynamics"];
+    assert_eq!(dynamics["control_fps"], 50.0, "{dynamics}");
+    let frames = dynamics["frames"].as_u64().unwrap();
+    assert_eq!(frames, json["frames"].as_u64().unwrap(), "a 50 fps motion is its own control-rate reference");
+    // Pushing up off the floor, the hands carry weight their 5 N·m wrists cannot hold.
+    let over = dynamics["over_effort"].as_array().unwrap();
+    let wrist =
+        over.iter().find(|o| o["joint"] == "left_wrist_pitch_joint").expect("the left wrist is over its effort");
+    assert!(wrist["worst_ratio"].as_f64().unwrap() > 2.0, "{wrist}");
+    assert_eq!(wrist["effort_limit_nm"], 5.0);
+    assert!(dynamics["peak_effort_ratio"].as_f64().unwrap() >= wrist["worst_ratio"].as_f64().unwrap());
+    // The floor carries most of it: lying, kneeling and standing are supported; only quick moments
+    // between them are not.
+    let unsupported = dynamics["unsupported_frames"].as_u64().unwrap();
+    assert!(unsupported > 0 && unsupported < frames / 3, "{unsupported} of {frames} frames unsupported");
+    let text = ok(&["inspect", s(&npz)]);
+    assert!(text.contains("  motors    left_wrist_pitch_joint needs up to "), "{text}");
+    assert!(text.contains(&format!("  support   the floor cannot carry {unsupported} of {frames} frames")), "{text}");
+}
+
+#[test]
 fn csv_to_npz_to_csv_is_exact_to_float32() {
     let dir = understudy_testdata::scratch_dir("cli_csv_npz_csv");
     let (csv, npz, back) = (dir.join("in.csv"), dir.join("mid.npz"), dir.join("back.csv"));

@@ -116,6 +116,21 @@ pub struct InverseDynamics<'r> {
     kinematics: Kinematics<'r>,
 }
 
+/// What one reference frame asks of the robot ([`InverseDynamics::demand`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Demand {
+    /// Per joint (robot order), N·m, before the effort limits.
+    pub joint_torques: Vec<f64>,
+    /// Force on the floating base that the floor cannot supply (N, world axes): the motion would
+    /// need a hand from outside to move so.
+    pub unsupported_force: Vec3,
+    /// Torque on the floating base that the floor cannot supply (N·m, the root's axes): the
+    /// centre of pressure would have to leave the support.
+    pub unsupported_torque: Vec3,
+    /// Collision geoms near enough to the floor to carry weight.
+    pub contacts: usize,
+}
+
 /// One floor contact: a point of a collision geom and its translational Jacobian (`3 × nv`).
 struct Contact {
     height: f64,
@@ -147,16 +162,27 @@ impl<'r> InverseDynamics<'r> {
 
     /// Joint torques (robot order, N·m, within each joint's effort limit) at reference frame `f`.
     pub fn joint_torques(&mut self, reference: &TrackingReference, f: usize) -> Vec<f64> {
+        let demand = self.demand(reference, f);
+        demand
+            .joint_torques
+            .iter()
+            .zip(self.robot.joints())
+            .map(|(tau, j)| tau.clamp(-j.effort_limit_nm, j.effort_limit_nm))
+            .collect()
+    }
+
+    /// What frame `f` asks of the robot: the joint torques before any effort limit, and the part
+    /// of the floating base's need that no floor forces inside their friction cones supply.
+    pub fn demand(&mut self, reference: &TrackingReference, f: usize) -> Demand {
         let nv = self.robot.nv();
         let support = self.support(reference, f);
-        self.robot
-            .joints()
-            .iter()
-            .map(|j| {
-                let floor = support.generalized_floor_force(j.dof_index, nv);
-                (support.required[j.dof_index] - floor).clamp(-j.effort_limit_nm, j.effort_limit_nm)
-            })
-            .collect()
+        let left = |dof: usize| support.required[dof] - support.generalized_floor_force(dof, nv);
+        Demand {
+            joint_torques: self.robot.joints().iter().map(|j| left(j.dof_index)).collect(),
+            unsupported_force: Vec3::new(left(0), left(1), left(2)),
+            unsupported_torque: Vec3::new(left(3), left(4), left(5)),
+            contacts: support.contacts.len(),
+        }
     }
 
     /// What frame `f` requires of the robot (`M q̈ + c`, all `nv` coordinates) and the floor's
