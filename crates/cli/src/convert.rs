@@ -33,7 +33,22 @@ pub fn extension_of(format: OutputFormat) -> &'static str {
     }
 }
 
-pub fn run(input_path: &Path, output: &Path, to: Option<OutputFormat>, fps: Option<f64>, args: &ReadArgs) -> Outcome {
+pub fn run(
+    input_path: &Path,
+    output: &Path,
+    to: Option<OutputFormat>,
+    fps: Option<f64>,
+    smooth_secs: Option<f64>,
+    args: &ReadArgs,
+) -> Outcome {
+    if let Some(secs) = smooth_secs
+        && !(secs.is_finite() && secs >= 0.0)
+    {
+        return Err(Failure::new(
+            format!("--smooth-secs {secs} is not a duration"),
+            "give the Gaussian's standard deviation in seconds, e.g. --smooth-secs 0.04",
+        ));
+    }
     let format = to.or_else(|| format_from_extension(output)).ok_or_else(|| {
         Failure::new(
             format!("cannot tell the output format of {}", output.display()),
@@ -54,13 +69,17 @@ pub fn run(input_path: &Path, output: &Path, to: Option<OutputFormat>, fps: Opti
     }
     match (&input.loaded.motion, input.robot.as_ref()) {
         (AnyMotion::Robot(motion), Some(robot)) => {
-            let motion = match target_fps {
+            let mut motion = match target_fps {
                 Some(f) if f != motion.fps() => motion.resample(f),
                 _ => motion.clone(),
             };
+            if let Some(secs) = smooth_secs {
+                motion = motion.smoothed(secs);
+            }
             write_robot(output, format, &motion, robot)?;
+            let smoothed = smooth_secs.map(|s| format!(", smoothed by a Gaussian of σ {s} s")).unwrap_or_default();
             println!(
-                "wrote {} ({} frames at {} fps, {})",
+                "wrote {} ({} frames at {} fps, {}{smoothed})",
                 output.display(),
                 motion.frames(),
                 motion.fps(),
@@ -68,6 +87,13 @@ pub fn run(input_path: &Path, output: &Path, to: Option<OutputFormat>, fps: Opti
             );
             Ok(())
         }
+        (AnyMotion::Human(_), _) if smooth_secs.is_some() => Err(Failure::new(
+            format!("{} holds human motion; --smooth-secs smooths robot motion", input_path.display()),
+            format!(
+                "retarget it first (`understudy retarget {} -o robot.npz`), then smooth that",
+                input_path.display()
+            ),
+        )),
         (AnyMotion::Human(motion), _) => {
             let motion = match target_fps {
                 Some(f) if f != motion.fps() => motion.resample(f),

@@ -92,6 +92,11 @@ enum Command {
         /// Resample to this frame rate (npz defaults to 50, the trainers' rate).
         #[arg(long)]
         fps: Option<f64>,
+        /// Robot motion: smooth root and joints by a zero-phase Gaussian of this standard
+        /// deviation (seconds; 0.04 removes the retargeter's frame-to-frame chatter that no motor
+        /// or floor could produce — `inspect` shows the difference).
+        #[arg(long, value_name = "SECS")]
+        smooth_secs: Option<f64>,
         #[command(flatten)]
         read: ReadArgs,
     },
@@ -458,7 +463,9 @@ fn main() -> ExitCode {
         Command::View { files, output, spacing, open, read } => {
             view_cmd::run(view_cmd::ViewArgs { files: &files, output: output.as_deref(), spacing, open, read: &read })
         }
-        Command::Convert { input, output, to, fps, read } => convert::run(&input, &output, to, fps, &read),
+        Command::Convert { input, output, to, fps, smooth_secs, read } => {
+            convert::run(&input, &output, to, fps, smooth_secs, &read)
+        }
         Command::Retarget { inputs, output, to, map, preset, blend_in, json, read } => {
             retarget_cmd::run(retarget_cmd::RetargetArgs {
                 inputs: &inputs,

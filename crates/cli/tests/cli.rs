@@ -100,6 +100,29 @@ fn inspect_says_what_a_get_up_asks_of_the_motors_and_the_floor() {
     let text = ok(&["inspect", s(&npz)]);
     assert!(text.contains("  motors    left_wrist_pitch_joint needs up to "), "{text}");
     assert!(text.contains(&format!("  support   the floor cannot carry {unsupported} of {frames} frames")), "{text}");
+
+    // Smoothed by 40 ms, the same get-up asks far less of the floor: the retargeter's
+    // frame-to-frame chatter was most of what it could not carry.
+    let smooth = dir.join("getup_smooth.npz");
+    let said = ok(&["convert", s(&npz), "-o", s(&smooth), "--smooth-secs", "0.04"]);
+    assert!(said.contains("smoothed by a Gaussian of σ 0.04 s"), "{said}");
+    let smoothed: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&smooth), "--json"])).unwrap();
+    assert_eq!(smoothed["frames"], json["frames"]);
+    assert!(smoothed.get("limit_violations").is_none(), "{smoothed}");
+    let (before, after) = (&json["dynamics"], &smoothed["dynamics"]);
+    let worst = |d: &serde_json::Value| d["worst_unsupported_force_n"].as_f64().unwrap();
+    assert!(worst(after) < 0.5 * worst(before), "worst unsupported force {} N → {} N", worst(before), worst(after));
+    assert!(after["unsupported_frames"].as_u64().unwrap() < unsupported, "{after}");
+    let moved = |a: &serde_json::Value, b: &serde_json::Value| {
+        (a["root_height_range_m"][0].as_f64().unwrap() - b["root_height_range_m"][0].as_f64().unwrap()).abs()
+    };
+    assert!(moved(&json, &smoothed) < 0.02, "the lowest root height moved by {} m", moved(&json, &smoothed));
+
+    let stderr = fails(&["convert", s(&npz), "-o", s(&dir.join("no.npz")), "--smooth-secs=-1"]);
+    assert!(stderr.contains("--smooth-secs -1 is not a duration") && stderr.contains("hint:"), "{stderr}");
+    let stderr = fails(&["convert", s(&bvh), "-o", s(&dir.join("no.bvh")), "--smooth-secs", "0.04"]);
+    assert!(stderr.contains("holds human motion") && stderr.contains("retarget it first"), "{stderr}");
+    assert!(!dir.join("no.npz").exists() && !dir.join("no.bvh").exists());
 }
 
 #[test]

@@ -25,6 +25,7 @@ mod resample;
 mod robot;
 mod runs;
 mod skeleton;
+pub mod smooth;
 
 pub use differentiate::{angular_velocities, central_differences};
 pub use error::MotionError;

@@ -106,6 +106,37 @@ impl RobotMotion {
         }
     }
 
+    /// The same motion through a zero-phase Gaussian low-pass of standard deviation `sigma_secs`
+    /// ([`crate::smooth`]): root position, root orientation (components on one hemisphere, then
+    /// renormalized) and joints. Joints stay inside the range their frames kept; the frame count
+    /// and rate are unchanged. A σ under a quarter frame changes nothing.
+    pub fn smoothed(&self, sigma_secs: f64) -> Self {
+        let kernel = crate::smooth::gaussian_kernel(sigma_secs * self.fps.get());
+        if kernel.len() == 1 {
+            return self.clone();
+        }
+        let filter = |values: &[f64], per_frame| crate::smooth::filter_frames(values, per_frame, &kernel);
+        let positions: Vec<f64> = self.root_pos.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+        let mut previous = Quat::identity();
+        let mut components = Vec::with_capacity(4 * self.frames());
+        for (t, q) in self.root_quat.iter().enumerate() {
+            let q = if t > 0 && q.coords.dot(&previous.coords) < 0.0 { -q.into_inner() } else { q.into_inner() };
+            components.extend(q.coords.iter());
+            previous = Quat::new_unchecked(q);
+        }
+        let root_quat = filter(&components, 4)
+            .chunks_exact(4)
+            .map(|c| Quat::from_quaternion(nalgebra::Quaternion::new(c[3], c[0], c[1], c[2])))
+            .collect();
+        Self {
+            fps: self.fps,
+            joint_names: self.joint_names.clone(),
+            root_pos: filter(&positions, 3).chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+            root_quat,
+            joint_pos: filter(&self.joint_pos, self.joint_count()),
+        }
+    }
+
     /// Joint velocities by the rule of [`crate::central_differences`], frame-major.
     pub fn joint_vel(&self) -> Vec<f64> {
         crate::central_differences(&self.joint_pos, self.joint_count(), self.fps.frame_time_secs())
@@ -118,6 +149,37 @@ mod tests {
 
     fn names(n: usize) -> Arc<[String]> {
         (0..n).map(|i| format!("j{i}")).collect()
+    }
+
+    #[test]
+    fn smoothing_removes_a_glitch_and_keeps_the_rest() {
+        let fps = Fps::new(50.0).unwrap();
+        let frames = 60;
+        let turn = |t: usize| Quat::from_axis_angle(&Vec3::z_axis(), 0.02 * t as f64);
+        // A root walking and turning at constant rates, a joint ramping, and one frame knocked 5 cm
+        // sideways and its joint 0.4 rad off: a retargeting glitch. The quaternions flip sign
+        // every other frame, as some files store them.
+        let mut root_pos: Vec<Vec3> = (0..frames).map(|t| Vec3::new(0.01 * t as f64, 0.0, 0.75)).collect();
+        let root_quat: Vec<Quat> = (0..frames)
+            .map(|t| if t % 2 == 1 { Quat::new_unchecked(-turn(t).into_inner()) } else { turn(t) })
+            .collect();
+        let mut joints: Vec<f64> = (0..frames).flat_map(|t| [0.01 * t as f64, 0.3]).collect();
+        root_pos[30].y += 0.05;
+        joints[2 * 30] += 0.4;
+        let motion = RobotMotion::new(fps, names(2), root_pos, root_quat, joints).unwrap();
+        let smooth = motion.smoothed(0.04);
+        assert_eq!((smooth.frames(), smooth.fps()), (frames, fps));
+        // The glitch shrinks to a fifth and less of itself; a constant joint stays exactly put.
+        assert!(smooth.root_pos()[30].y < 0.01 && smooth.root_pos()[30].y > 0.0, "{}", smooth.root_pos()[30].y);
+        assert!((smooth.joint_pos_at(30)[0] - 0.30).abs() < 0.08, "{}", smooth.joint_pos_at(30)[0]);
+        assert!(smooth.joint_pos().chunks(2).all(|j| (j[1] - 0.3).abs() < 1e-15));
+        // Away from it the linear walk and the steady turn come through unchanged.
+        for t in 12..20 {
+            assert!((smooth.root_pos()[t] - Vec3::new(0.01 * t as f64, 0.0, 0.75)).norm() < 1e-12);
+            assert!(smooth.root_quat()[t].angle_to(&turn(t)) < 1e-4, "frame {t}");
+        }
+        // No smoothing below a quarter frame.
+        assert_eq!(motion.smoothed(0.004), motion);
     }
 
     #[test]
