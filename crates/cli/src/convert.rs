@@ -33,6 +33,17 @@ pub fn extension_of(format: OutputFormat) -> &'static str {
     }
 }
 
+/// `--smooth-secs` must be a standard deviation in seconds.
+pub fn check_smooth_secs(smooth_secs: Option<f64>) -> Result<(), Failure> {
+    match smooth_secs {
+        Some(secs) if !(secs.is_finite() && secs >= 0.0) => Err(Failure::new(
+            format!("--smooth-secs {secs} is not a duration"),
+            "give the Gaussian's standard deviation in seconds, e.g. --smooth-secs 0.04",
+        )),
+        _ => Ok(()),
+    }
+}
+
 pub fn run(
     input_path: &Path,
     output: &Path,
@@ -41,14 +52,7 @@ pub fn run(
     smooth_secs: Option<f64>,
     args: &ReadArgs,
 ) -> Outcome {
-    if let Some(secs) = smooth_secs
-        && !(secs.is_finite() && secs >= 0.0)
-    {
-        return Err(Failure::new(
-            format!("--smooth-secs {secs} is not a duration"),
-            "give the Gaussian's standard deviation in seconds, e.g. --smooth-secs 0.04",
-        ));
-    }
+    check_smooth_secs(smooth_secs)?;
     let format = to.or_else(|| format_from_extension(output)).ok_or_else(|| {
         Failure::new(
             format!("cannot tell the output format of {}", output.display()),

@@ -157,6 +157,10 @@ enum Command {
         /// Frame rate of the sequence (default: the first clip's).
         #[arg(long)]
         fps: Option<f64>,
+        /// Smooth the sequence by a zero-phase Gaussian of this standard deviation (seconds), as
+        /// `convert --smooth-secs` does.
+        #[arg(long, value_name = "SECS")]
+        smooth_secs: Option<f64>,
         /// Print the segments and seam report as JSON.
         #[arg(long)]
         json: bool,
@@ -478,20 +482,31 @@ fn main() -> ExitCode {
                 read: &read,
             })
         }
-        Command::Stitch { inputs, output, format, transition_secs, from, until, mirror, fps, json, read } => {
-            stitch_cmd::run(stitch_cmd::StitchArgs {
-                inputs: &inputs,
-                output: &output,
-                to: format,
-                transition_secs: &transition_secs,
-                from: &from,
-                until: &until,
-                mirror: &mirror,
-                fps,
-                json,
-                read: &read,
-            })
-        }
+        Command::Stitch {
+            inputs,
+            output,
+            format,
+            transition_secs,
+            from,
+            until,
+            mirror,
+            fps,
+            smooth_secs,
+            json,
+            read,
+        } => stitch_cmd::run(stitch_cmd::StitchArgs {
+            inputs: &inputs,
+            output: &output,
+            to: format,
+            transition_secs: &transition_secs,
+            from: &from,
+            until: &until,
+            mirror: &mirror,
+            fps,
+            smooth_secs,
+            json,
+            read: &read,
+        }),
         Command::Bench { command: BenchCommand::Env { scene, steps } } => bench_cmd::env(&scene, steps),
         Command::Train {
             motion,

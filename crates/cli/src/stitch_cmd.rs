@@ -18,6 +18,8 @@ pub struct StitchArgs<'a> {
     pub until: &'a [f64],
     pub mirror: &'a [usize],
     pub fps: Option<f64>,
+    /// Smooth the whole sequence by a zero-phase Gaussian of this σ (seconds) before writing it.
+    pub smooth_secs: Option<f64>,
     pub json: bool,
     pub read: &'a ReadArgs,
 }
@@ -41,6 +43,7 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
             Failure::new(format!("--transition-secs `{text}` is not a duration"), "use `auto` or seconds, e.g. 0.5")
         })?),
     };
+    convert::check_smooth_secs(args.smooth_secs)?;
     for list in [args.from, args.until] {
         if !list.is_empty() && list.len() != args.inputs.len() {
             return Err(Failure::new(
@@ -81,8 +84,11 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
     let robot = robot.ok_or_else(|| Failure::new("no robot", "pass --robot"))?;
     let fps = args.fps.map(Fps::new).transpose().map_err(|e| Failure::new(e.to_string(), "--fps must be positive"))?;
     let options = StitchOptions { transition, fps, ..StitchOptions::default() };
-    let (sequence, seams) =
+    let (mut sequence, seams) =
         stitch(&robot, &clips, &options).map_err(|e| Failure::new(e.to_string(), "check the clips"))?;
+    if let Some(secs) = args.smooth_secs {
+        sequence.motion = sequence.motion.smoothed(secs);
+    }
     let format = args.to.or_else(|| convert::format_from_extension(args.output)).unwrap_or(OutputFormat::Npz);
     convert::write_robot(args.output, format, &sequence.motion, &robot)?;
     let sidecar = args.output.with_extension("segments.json");

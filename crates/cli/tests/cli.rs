@@ -321,6 +321,19 @@ fn the_demo_writes_every_format() {
     assert!(dir.join("sequence.segments.json").is_file());
     let written: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&sequence), "--json"])).unwrap();
     assert_eq!(written["frames"], json["frames"]);
+
+    // The same sequence smoothed: as many frames, joints no faster to change.
+    let smooth = dir.join("sequence_smooth.npz");
+    let (wave, human) = (dir.join("wave.npz"), dir.join("human_wave_g1.npz"));
+    let (wave, human) = (s(&wave), s(&human));
+    ok(&["stitch", wave, human, "--mirror", "2", "-o", s(&smooth), "--smooth-secs", "0.04"]);
+    let smoothed: serde_json::Value = serde_json::from_str(&ok(&["inspect", s(&smooth), "--json"])).unwrap();
+    assert_eq!(smoothed["frames"], json["frames"]);
+    let acc = |v: &serde_json::Value| v["plausibility"]["p99_joint_acc_rad_per_sec2"].as_f64().unwrap();
+    assert!(acc(&smoothed) < 0.8 * acc(&written), "p99 joint acceleration {} → {}", acc(&written), acc(&smoothed));
+    let stderr = fails(&["stitch", wave, human, "-o", s(&dir.join("no.npz")), "--smooth-secs=-0.1"]);
+    assert!(stderr.contains("is not a duration"), "{stderr}");
+    assert!(!dir.join("no.npz").exists());
 }
 
 #[test]

@@ -538,19 +538,25 @@ fn task_stages(
     for path in &kept {
         hashes.push(file_sha256(path)?);
     }
-    let key = Store::key("stitch", &(&hashes, &t.transition_secs, &read.robot));
-    let stitched =
-        store.run("stitch", &key, false, |dir| outputs::stitch_sequence(dir, &kept, &t.transition_secs, read))?;
+    // Without smoothing the key is the one stores made before the setting existed.
+    let smooth = (t.smooth_secs != 0.0).then_some(t.smooth_secs);
+    let key = match smooth {
+        None => Store::key("stitch", &(&hashes, &t.transition_secs, &read.robot)),
+        Some(secs) => Store::key("stitch", &(&hashes, &t.transition_secs, &read.robot, secs)),
+    };
+    let stitched = store
+        .run("stitch", &key, false, |dir| outputs::stitch_sequence(dir, &kept, &t.transition_secs, smooth, read))?;
     let sequence_path = stitched.dir.join(outputs::SEQUENCE_FILE);
     let seq = &stitched.result;
     say(
         name,
         "stitch",
         &format!(
-            "{} clips → {} frames ({:.1} s){}",
+            "{} clips → {} frames ({:.1} s){}{}",
             kept.len(),
             seq.frames,
             seq.duration_secs,
+            smooth.map(|s| format!(", smoothed by σ {s} s")).unwrap_or_default(),
             cached(stitched.cached)
         ),
     );

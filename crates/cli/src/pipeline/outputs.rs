@@ -58,11 +58,17 @@ pub fn stitch_sequence(
     dir: &Path,
     kept: &[&PathBuf],
     transition_secs: &str,
+    smooth_secs: Option<f64>,
     read: &ReadArgs,
 ) -> Result<SequenceReport, Failure> {
     let output = dir.join(SEQUENCE_FILE);
     if let [only] = kept {
         let (motion, robot) = read_robot(only, read)?;
+        convert::check_smooth_secs(smooth_secs)?;
+        let motion = match smooth_secs {
+            Some(secs) => motion.smoothed(secs),
+            None => motion,
+        };
         let motion = convert::write_mjlab_npz(&output, &motion, &robot)?;
         return Ok(SequenceReport {
             frames: motion.frames(),
@@ -81,6 +87,7 @@ pub fn stitch_sequence(
         until: &[],
         mirror: &[],
         fps: Some(convert::MJLAB_FPS),
+        smooth_secs,
         json: false,
         read,
     })?;

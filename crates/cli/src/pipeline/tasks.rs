@@ -93,6 +93,9 @@ impl Default for ExtractSection {
 pub struct TrainSection {
     /// `auto` (from the joint limits) or seconds.
     pub transition_secs: String,
+    /// The stitched sequence smoothed by a zero-phase Gaussian of this σ (seconds) before
+    /// training; 0 leaves it as retargeted (`understudy convert --smooth-secs`).
+    pub smooth_secs: f64,
     pub envs: usize,
     /// PPO iterations (a fixed count, so a re-run reproduces the policy).
     pub iterations: u64,
@@ -106,6 +109,7 @@ impl Default for TrainSection {
     fn default() -> Self {
         Self {
             transition_secs: "auto".into(),
+            smooth_secs: 0.0,
             envs: 64,
             iterations: 1000,
             checkpoint_every: 50,
@@ -220,6 +224,13 @@ pub fn load(path: &Path) -> Result<(TasksFile, Vec<Task>), Failure> {
             HINT,
         ));
     }
+    let smooth = file.train.smooth_secs;
+    if !(smooth.is_finite() && smooth >= 0.0) {
+        return Err(Failure::new(
+            format!("{}: [train] smooth_secs = {smooth} is not a duration", path.display()),
+            "give the Gaussian's σ in seconds (0.04), or 0 to train on the sequence as retargeted",
+        ));
+    }
     Ok((file, tasks))
 }
 
@@ -243,6 +254,14 @@ mod tests {
         std::fs::write(&path, "[train]\nenvs = 8\nepochs = 3\n\n[[task]]\nprompt = \"x\"\n").unwrap();
         let err = load(&path).unwrap_err();
         assert!(err.message.contains("line 3") && err.message.contains("epochs"), "{}", err.message);
+
+        std::fs::write(&path, "[train]\nsmooth_secs = 0.04\n\n[[task]]\nprompt = \"x\"\nmotions = [\"a.bvh\"]\n")
+            .unwrap();
+        assert_eq!(load(&path).unwrap().0.train.smooth_secs, 0.04);
+        std::fs::write(&path, "[train]\nsmooth_secs = -1.0\n\n[[task]]\nprompt = \"x\"\nmotions = [\"a.bvh\"]\n")
+            .unwrap();
+        let err = load(&path).unwrap_err();
+        assert!(err.message.contains("smooth_secs = -1 is not a duration"), "{}", err.message);
 
         std::fs::write(&path, "[[task]]\nprompt = \"x\"\nvideos = [\"missing.mp4\"]\n").unwrap();
         let err = load(&path).unwrap_err();
