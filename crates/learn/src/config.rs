@@ -29,6 +29,9 @@ pub struct PpoConfig {
     pub learning_rate: f64,
     pub schedule: LrSchedule,
     pub desired_kl: f64,
+    /// Bounds of the adaptive schedule's rate (rsl_rl's: 1e-5 and 1e-2).
+    pub min_learning_rate: f64,
+    pub max_learning_rate: f64,
     pub max_grad_norm: f64,
     /// Initial standard deviation of the Gaussian policy (learned, state-independent, per action).
     pub init_std: f64,
@@ -56,6 +59,8 @@ impl Default for PpoConfig {
             learning_rate: 1e-3,
             schedule: LrSchedule::Adaptive,
             desired_kl: 0.01,
+            min_learning_rate: crate::AdaptiveLr::MIN,
+            max_learning_rate: crate::AdaptiveLr::MAX,
             max_grad_norm: 1.0,
             init_std: 1.0,
             actor_hidden: vec![512, 256, 128],
@@ -104,10 +109,18 @@ impl PpoConfig {
             ("init_std", self.init_std, 1e-6, 100.0),
             ("max_grad_norm", self.max_grad_norm, 1e-9, f64::INFINITY),
             ("desired_kl", self.desired_kl, 1e-9, f64::INFINITY),
+            ("min_learning_rate", self.min_learning_rate, 1e-12, 1.0),
+            ("max_learning_rate", self.max_learning_rate, 1e-12, 1.0),
         ] {
             if !(lo..=hi).contains(&value) {
                 return Err(format!("`{key}` = {value} is outside [{lo}, {hi}]"));
             }
+        }
+        if self.min_learning_rate > self.max_learning_rate {
+            return Err(format!(
+                "`min_learning_rate` = {} is above `max_learning_rate` = {}",
+                self.min_learning_rate, self.max_learning_rate
+            ));
         }
         Ok(())
     }

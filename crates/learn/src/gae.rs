@@ -43,7 +43,7 @@ pub fn gae(
 
 /// The learning rate, adapted per minibatch by the KL divergence between the policy that collected
 /// the data and the current one (rsl_rl's "adaptive" schedule): ÷1.5 above twice the target, ×1.5
-/// below half of it, kept within [1e-5, 1e-2].
+/// below half of it, kept within bounds ([`AdaptiveLr::MIN`], [`AdaptiveLr::MAX`] by default: rsl_rl's).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AdaptiveLr {
     pub lr: f64,
@@ -55,12 +55,13 @@ impl AdaptiveLr {
     pub const MIN: f64 = 1e-5;
     pub const MAX: f64 = 1e-2;
 
-    pub fn adapt(&mut self, kl: f64) {
+    /// One minibatch's step of the schedule, the rate kept within `[min, max]`.
+    pub fn adapt(&mut self, kl: f64, min: f64, max: f64) {
         let Some(target) = self.desired_kl else { return };
         if kl > 2.0 * target {
-            self.lr = (self.lr / 1.5).max(Self::MIN);
+            self.lr = (self.lr / 1.5).max(min);
         } else if kl < target / 2.0 && kl > 0.0 {
-            self.lr = (self.lr * 1.5).min(Self::MAX);
+            self.lr = (self.lr * 1.5).min(max);
         }
     }
 }
@@ -110,20 +111,28 @@ mod tests {
     #[test]
     fn adaptive_lr_follows_the_kl_and_stays_in_bounds() {
         let mut lr = AdaptiveLr { lr: 1e-3, desired_kl: Some(0.01) };
-        lr.adapt(0.05);
+        lr.adapt(0.05, AdaptiveLr::MIN, AdaptiveLr::MAX);
         assert!((lr.lr - 1e-3 / 1.5).abs() < 1e-12);
-        lr.adapt(0.01);
+        lr.adapt(0.01, AdaptiveLr::MIN, AdaptiveLr::MAX);
         assert!((lr.lr - 1e-3 / 1.5).abs() < 1e-12);
-        lr.adapt(0.001);
+        lr.adapt(0.001, AdaptiveLr::MIN, AdaptiveLr::MAX);
         assert!((lr.lr - 1e-3).abs() < 1e-12);
-        lr.adapt(0.0);
+        lr.adapt(0.0, AdaptiveLr::MIN, AdaptiveLr::MAX);
         assert!((lr.lr - 1e-3).abs() < 1e-12, "a zero KL (no change) leaves it");
         for _ in 0..40 {
-            lr.adapt(1e-6);
+            lr.adapt(1e-6, AdaptiveLr::MIN, AdaptiveLr::MAX);
         }
         assert_eq!(lr.lr, AdaptiveLr::MAX);
+        // A lower floor lets a KL that stays over twice the target take the rate below 1e-5.
+        let mut low = AdaptiveLr { lr: 1e-5, desired_kl: Some(0.01) };
+        for _ in 0..10 {
+            low.adapt(0.05, 1e-7, AdaptiveLr::MAX);
+        }
+        assert!((low.lr - 1e-5 / 1.5f64.powi(10)).abs() < 1e-15, "{}", low.lr);
+        low.adapt(0.05, 1e-6, AdaptiveLr::MAX);
+        assert_eq!(low.lr, 1e-6, "a raised floor lifts the rate to it at the next step down");
         let mut fixed = AdaptiveLr { lr: 3e-4, desired_kl: None };
-        fixed.adapt(10.0);
+        fixed.adapt(10.0, AdaptiveLr::MIN, AdaptiveLr::MAX);
         assert_eq!(fixed.lr, 3e-4);
     }
 }

@@ -322,7 +322,7 @@ impl ActorCritic for TchActorCritic {
             scalar(&per_row.mean(Kind::Float))
         });
         if config.schedule == LrSchedule::Adaptive {
-            lr.adapt(kl);
+            lr.adapt(kl, config.min_learning_rate, config.max_learning_rate);
         }
 
         let ratio = (&log_prob - &old_log_prob).exp();

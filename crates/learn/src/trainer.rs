@@ -425,7 +425,10 @@ impl<B: ActorCritic> Trainer<B> {
         let theirs = self.load_checkpoint(dir)?;
         let config = self.state.config.clone();
         let lr = match config.schedule {
-            LrSchedule::Adaptive => AdaptiveLr { lr: theirs.lr.lr, desired_kl: Some(config.desired_kl) },
+            LrSchedule::Adaptive => AdaptiveLr {
+                lr: theirs.lr.lr.clamp(config.min_learning_rate, config.max_learning_rate),
+                desired_kl: Some(config.desired_kl),
+            },
             LrSchedule::Fixed => AdaptiveLr { lr: config.learning_rate, desired_kl: None },
         };
         self.state = TrainerState { config, lr, ..theirs };
