@@ -94,7 +94,9 @@ pub struct TrainSection {
     /// `auto` (from the joint limits) or seconds.
     pub transition_secs: String,
     /// The stitched sequence smoothed by a zero-phase Gaussian of this σ (seconds) before
-    /// training; 0 leaves it as retargeted (`understudy convert --smooth-secs`).
+    /// training (`understudy convert --smooth-secs`): 40 ms takes out the retargeter's
+    /// frame-to-frame chatter, which asks the motors and the floor for what they cannot give
+    /// (docs/RESULTS.md, eleventh run); 0 trains on the sequence as retargeted.
     pub smooth_secs: f64,
     pub envs: usize,
     /// PPO iterations (a fixed count, so a re-run reproduces the policy).
@@ -109,7 +111,7 @@ impl Default for TrainSection {
     fn default() -> Self {
         Self {
             transition_secs: "auto".into(),
-            smooth_secs: 0.0,
+            smooth_secs: 0.04,
             envs: 64,
             iterations: 1000,
             checkpoint_every: 50,
@@ -247,6 +249,7 @@ mod tests {
             .unwrap();
         let (file, tasks) = load(&path).unwrap();
         assert_eq!(file.train.envs, 8);
+        assert_eq!(file.train.smooth_secs, 0.04, "references are smoothed unless the file says otherwise");
         assert_eq!(tasks[0].name, "person-waves");
         assert_eq!(tasks[0].motions, [dir.path().join("a.bvh")]);
         assert!(!tasks[0].generates());
@@ -255,9 +258,9 @@ mod tests {
         let err = load(&path).unwrap_err();
         assert!(err.message.contains("line 3") && err.message.contains("epochs"), "{}", err.message);
 
-        std::fs::write(&path, "[train]\nsmooth_secs = 0.04\n\n[[task]]\nprompt = \"x\"\nmotions = [\"a.bvh\"]\n")
+        std::fs::write(&path, "[train]\nsmooth_secs = 0.0\n\n[[task]]\nprompt = \"x\"\nmotions = [\"a.bvh\"]\n")
             .unwrap();
-        assert_eq!(load(&path).unwrap().0.train.smooth_secs, 0.04);
+        assert_eq!(load(&path).unwrap().0.train.smooth_secs, 0.0);
         std::fs::write(&path, "[train]\nsmooth_secs = -1.0\n\n[[task]]\nprompt = \"x\"\nmotions = [\"a.bvh\"]\n")
             .unwrap();
         let err = load(&path).unwrap_err();
