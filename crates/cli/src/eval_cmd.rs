@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use serde::Serialize;
-use understudy_learn::{TchActorCritic, Trainer, VecEnv};
+use understudy_learn::{TchActorCritic, Trainer, TrainerState, VecEnv};
 use understudy_motion::{Quat, RobotMotion, Vec3};
 use understudy_track::{
     ActionBase, Bodies, Done, EnvConfig, Failure as TrackFailure, Payload, TrackingReference, Truncation, reanchor,
@@ -17,7 +17,10 @@ use understudy_track::{
 
 use crate::failure::{Failure, Outcome};
 use crate::onnx_policy::{ENV_CONFIG_KEY, OnnxPolicy, is_onnx_file};
-use crate::policy_run::{Run, TrackingTask, control_fps, load_motion, sha256_file, tracking_env};
+use crate::policy_run::{
+    RUN_FILE, Run, TrackingTask, checkpoint_dir, checkpoint_of_run, checkpoints, control_fps, load_motion, sha256_file,
+    tracking_env,
+};
 
 pub struct EvalArgs<'a> {
     pub run: &'a Path,
@@ -38,6 +41,8 @@ pub struct EvalArgs<'a> {
     pub plots: Option<&'a Path>,
     /// Write a rerun recording of the reference and the first episode here (the `view` feature).
     pub recording: Option<&'a Path>,
+    /// Evaluate every checkpoint the run folder kept instead of its newest ([`sweep`]).
+    pub checkpoints: bool,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -641,7 +646,121 @@ fn most_moving_joint(reference: &TrackingReference) -> Option<usize> {
         .map(|(j, _)| j)
 }
 
+/// One kept checkpoint of a run, evaluated on the same trials as the others.
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckpointResult {
+    pub iteration: u64,
+    /// Environment steps the policy had been trained on.
+    pub samples: u64,
+    pub success_rate: f64,
+    pub errors: Errors,
+    pub mean_steps: f64,
+}
+
+/// Every checkpoint the run folder `args.run` kept (`train --keep-every`), oldest first, each
+/// evaluated as `understudy eval RUN/checkpoints/iter_N` would: the same seeds, so the same
+/// start noise and randomization, for all of them.
+pub fn sweep(args: &EvalArgs<'_>) -> Result<Vec<CheckpointResult>, Failure> {
+    let hint = "name the run folder itself: `understudy eval RUN_DIR --checkpoints`";
+    if is_onnx_file(args.run) || checkpoint_of_run(args.run).is_some_and(|_| !args.run.join(RUN_FILE).is_file()) {
+        return Err(Failure::new(
+            format!("--checkpoints evaluates the checkpoints of a run folder; {} is one policy", args.run.display()),
+            hint,
+        ));
+    }
+    let given = [
+        ("--rollout", args.rollout.is_some()),
+        ("--plots", args.plots.is_some()),
+        ("--recording", args.recording.is_some()),
+    ];
+    if let Some((flag, _)) = given.iter().find(|(_, set)| *set) {
+        return Err(Failure::new(
+            format!("{flag} draws one policy's episode, and --checkpoints evaluates many"),
+            "evaluate the checkpoint you want on its own: `understudy eval RUN/checkpoints/iter_N --plots DIR`",
+        ));
+    }
+    let run = Run::open(args.run)?;
+    let found = checkpoints(&run.dir);
+    if found.is_empty() {
+        return Err(Failure::new(format!("{} holds no checkpoint yet", run.dir.display()), hint));
+    }
+    let mut results = Vec::with_capacity(found.len());
+    for (k, (iteration, dir)) in found.iter().enumerate() {
+        eprintln!("checkpoint {} of {}: iteration {iteration}", k + 1, found.len());
+        let one = EvalArgs { run: dir, segments: false, trace: false, checkpoints: false, ..*args };
+        let report = evaluate(&one)?;
+        let state = TrainerState::read(dir)
+            .map_err(|e| Failure::new(e.to_string(), "the checkpoint is damaged; delete its folder"))?;
+        let n = report.per_episode.len().max(1) as f64;
+        results.push(CheckpointResult {
+            iteration: *iteration,
+            samples: state.samples,
+            success_rate: report.success_rate,
+            errors: report.errors,
+            mean_steps: report.per_episode.iter().map(|e| e.steps as f64).sum::<f64>() / n,
+        });
+    }
+    Ok(results)
+}
+
+/// The checkpoint to keep: the highest success, then the smallest anchored body error.
+pub fn best_checkpoint(results: &[CheckpointResult]) -> Option<&CheckpointResult> {
+    results.iter().max_by(|a, b| {
+        a.success_rate
+            .total_cmp(&b.success_rate)
+            .then(b.errors.anchored_body_pos_m.total_cmp(&a.errors.anchored_body_pos_m))
+    })
+}
+
+fn run_sweep(args: &EvalArgs<'_>) -> Outcome {
+    let results = sweep(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&results).unwrap_or_default());
+        return Ok(());
+    }
+    println!(
+        "{} checkpoints of {}, {} episodes each{}",
+        results.len(),
+        args.run.display(),
+        args.episodes,
+        args.payload_kg
+            .filter(|&kg| kg > 0.0)
+            .map(|kg| format!(", {kg} kg in {}", args.payload_body))
+            .unwrap_or_default()
+    );
+    println!(
+        "  {:>9} {:>12} {:>8} {:>13} {:>7} {:>7} {:>10} {:>10}",
+        "iteration", "samples", "success", "anchored MAE", "upper", "lower", "world MAE", "mean steps"
+    );
+    for r in &results {
+        println!(
+            "  {:>9} {:>12} {:>7.1}% {:>12.3}m {:>6.3}m {:>6.3}m {:>9.3}m {:>10.1}",
+            r.iteration,
+            r.samples,
+            100.0 * r.success_rate,
+            r.errors.anchored_body_pos_m,
+            r.errors.anchored_upper_body_pos_m,
+            r.errors.anchored_lower_body_pos_m,
+            r.errors.body_pos_m,
+            r.mean_steps
+        );
+    }
+    if let Some(best) = best_checkpoint(&results) {
+        println!(
+            "  best: iteration {} ({:.1} %, anchored {:.3} m): `understudy export {} -o policy.onnx`",
+            best.iteration,
+            100.0 * best.success_rate,
+            best.errors.anchored_body_pos_m,
+            checkpoint_dir(args.run, best.iteration).display()
+        );
+    }
+    Ok(())
+}
+
 pub fn run(args: &EvalArgs<'_>) -> Outcome {
+    if args.checkpoints {
+        return run_sweep(args);
+    }
     let report = evaluate(args)?;
     let payload_kg = report.payload_kg;
     if let Some(dir) = args.plots {

@@ -242,6 +242,10 @@ enum Command {
         /// Write a rerun recording of the reference and the first episode (the `view` feature).
         #[arg(long, value_name = "OUT.rrd")]
         recording: Option<PathBuf>,
+        /// Evaluate every checkpoint the run kept (`train --keep-every`), oldest first, on the
+        /// same trials: success and errors by iteration and samples, and the best checkpoint.
+        #[arg(long)]
+        checkpoints: bool,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -535,22 +539,33 @@ fn main() -> ExitCode {
             threads,
             read: &read,
         }),
-        Command::Eval { run, motion, episodes, payload_kg, payload_body, clean, rollout, plots, recording, json } => {
-            eval_cmd::run(&eval_cmd::EvalArgs {
-                run: &run,
-                motion: motion.as_deref(),
-                episodes,
-                payload_kg,
-                payload_body: &payload_body,
-                clean,
-                json,
-                trace: false,
-                segments: true,
-                rollout: rollout.as_deref(),
-                plots: plots.as_deref(),
-                recording: recording.as_deref(),
-            })
-        }
+        Command::Eval {
+            run,
+            motion,
+            episodes,
+            payload_kg,
+            payload_body,
+            clean,
+            rollout,
+            plots,
+            recording,
+            checkpoints,
+            json,
+        } => eval_cmd::run(&eval_cmd::EvalArgs {
+            run: &run,
+            motion: motion.as_deref(),
+            episodes,
+            payload_kg,
+            payload_body: &payload_body,
+            clean,
+            json,
+            trace: false,
+            segments: true,
+            rollout: rollout.as_deref(),
+            plots: plots.as_deref(),
+            recording: recording.as_deref(),
+            checkpoints,
+        }),
         Command::Export { run, output } => export_cmd::run(&run, &output),
         Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, json } } => {
             extract_cmd::bench(&video, &model, threads, fps, json)

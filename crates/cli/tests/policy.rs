@@ -148,6 +148,29 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     args.extend(common);
     ok(&args);
     assert!(straight.join("checkpoints/iter_000001/trainer.json").is_file());
+    // Every kept checkpoint, oldest first, each on the same trials as when evaluated alone.
+    let json = |args: &[&str]| -> serde_json::Value { serde_json::from_str(&ok(args)).unwrap() };
+    let sweep = json(&["eval", s(&straight), "--checkpoints", "--episodes", "2", "--json"]);
+    let column =
+        |key: &str| -> Vec<u64> { sweep.as_array().unwrap().iter().map(|r| r[key].as_u64().unwrap()).collect() };
+    assert_eq!(column("iteration"), vec![1, 2, 3]);
+    assert_eq!(column("samples"), vec![16, 32, 48]);
+    let alone = json(&["eval", s(&straight.join("checkpoints/iter_000002")), "--episodes", "2", "--json"]);
+    assert_eq!(sweep[1]["errors"], alone["errors"]);
+    assert_eq!(sweep[1]["success_rate"], alone["success_rate"]);
+    assert_ne!(sweep[0]["errors"], sweep[2]["errors"], "each checkpoint's own policy");
+    let text = ok(&["eval", s(&straight), "--checkpoints", "--episodes", "1"]);
+    assert!(text.contains("3 checkpoints of") && text.contains("best: iteration"), "{text}");
+    for (args, expected) in [
+        (vec![s(&straight.join("checkpoints/iter_000002"))], "is one policy"),
+        (vec![s(&straight), "--plots", s(dir.path())], "--plots draws one policy's episode"),
+    ] {
+        let mut args = [vec!["eval", "--checkpoints"], args].concat();
+        args.extend(["--episodes", "1"]);
+        let out = understudy(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(expected) && stderr.contains("hint:"), "{stderr}");
+    }
     let weights = |run: &Path| std::fs::read(run.join("checkpoints/iter_000003/policy.safetensors")).unwrap();
     assert!(weights(&run) == weights(&straight), "a resumed run's policy differs from an uninterrupted one's");
     let learning = |run: &Path| -> Vec<String> {

@@ -614,6 +614,7 @@ fn task_stages(
             rollout: Some(&dir.join(outputs::ROLLOUT_FILE)),
             plots: None,
             recording: None,
+            checkpoints: false,
         })?;
         crate::eval_figures::write(&dir.join(outputs::FIGURES_DIR), &e, None)?;
         e.motion = outputs::SEQUENCE_FILE.into();
