@@ -18,8 +18,7 @@ use understudy_track::{
 use crate::failure::{Failure, Outcome};
 use crate::onnx_policy::{ENV_CONFIG_KEY, OnnxPolicy, is_onnx_file};
 use crate::policy_run::{
-    RUN_FILE, Run, TrackingTask, checkpoint_dir, checkpoint_of_run, checkpoints, control_fps, load_motion, sha256_file,
-    tracking_env,
+    Run, TrackingTask, checkpoint_dir, checkpoints, control_fps, load_motion, sha256_file, tracking_env,
 };
 
 pub struct EvalArgs<'a> {
@@ -280,7 +279,7 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
                     success_rate: results.iter().filter(|e| e.success).count() as f64 / n,
                     errors: mean_errors(&results),
                     body_pos_std_m: mean_and_spread(&results, |e| e.body_pos_m).1,
-                    mean_steps: results.iter().map(|e| e.steps as f64).sum::<f64>() / n,
+                    mean_steps: mean_steps(&results),
                 })
             })
             .collect::<Result<_, Failure>>()?
@@ -340,6 +339,11 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         first,
     };
     Ok(report)
+}
+
+/// The trials' mean length in control steps.
+fn mean_steps(episodes: &[EpisodeResult]) -> f64 {
+    episodes.iter().map(|e| e.steps as f64).sum::<f64>() / episodes.len().max(1) as f64
 }
 
 /// The episode means over the trials.
@@ -662,11 +666,14 @@ pub struct CheckpointResult {
 /// start noise and randomization, for all of them.
 pub fn sweep(args: &EvalArgs<'_>) -> Result<Vec<CheckpointResult>, Failure> {
     let hint = "name the run folder itself: `understudy eval RUN_DIR --checkpoints`";
-    if is_onnx_file(args.run) || checkpoint_of_run(args.run).is_some_and(|_| !args.run.join(RUN_FILE).is_file()) {
-        return Err(Failure::new(
+    let one_policy = || {
+        Failure::new(
             format!("--checkpoints evaluates the checkpoints of a run folder; {} is one policy", args.run.display()),
             hint,
-        ));
+        )
+    };
+    if is_onnx_file(args.run) {
+        return Err(one_policy());
     }
     let given = [
         ("--rollout", args.rollout.is_some()),
@@ -680,6 +687,9 @@ pub fn sweep(args: &EvalArgs<'_>) -> Result<Vec<CheckpointResult>, Failure> {
         ));
     }
     let run = Run::open(args.run)?;
+    if run.pinned.is_some() {
+        return Err(one_policy());
+    }
     let found = checkpoints(&run.dir);
     if found.is_empty() {
         return Err(Failure::new(format!("{} holds no checkpoint yet", run.dir.display()), hint));
@@ -691,13 +701,12 @@ pub fn sweep(args: &EvalArgs<'_>) -> Result<Vec<CheckpointResult>, Failure> {
         let report = evaluate(&one)?;
         let state = TrainerState::read(dir)
             .map_err(|e| Failure::new(e.to_string(), "the checkpoint is damaged; delete its folder"))?;
-        let n = report.per_episode.len().max(1) as f64;
         results.push(CheckpointResult {
             iteration: *iteration,
             samples: state.samples,
             success_rate: report.success_rate,
             errors: report.errors,
-            mean_steps: report.per_episode.iter().map(|e| e.steps as f64).sum::<f64>() / n,
+            mean_steps: mean_steps(&report.per_episode),
         });
     }
     Ok(results)
