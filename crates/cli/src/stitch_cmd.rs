@@ -99,6 +99,16 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
     Ok(Stitched { sequence, seams, sidecar, sidecar_json: text })
 }
 
+/// The seam's self-collision column: what clearing the transition found and left.
+fn self_collision(seam: &SeamReport) -> String {
+    let mm = |m: f64| format!("{:.0} mm", 1000.0 * m);
+    match (seam.self_collision_frames_interpolated, seam.self_collision_frames) {
+        (0, 0) => "none".to_owned(),
+        (before, 0) => format!("cleared ({before} frames, up to {})", mm(seam.self_collision_depth_interpolated_m)),
+        (_, after) => format!("LEFT in {after} frames, up to {}", mm(seam.self_collision_depth_m)),
+    }
+}
+
 pub fn run(args: StitchArgs<'_>) -> Outcome {
     let Stitched { sequence, seams, sidecar, sidecar_json } = stitch_files(&args)?;
     if args.json {
@@ -112,17 +122,21 @@ pub fn run(args: StitchArgs<'_>) -> Outcome {
         sequence.motion.fps(),
         sidecar.display()
     );
-    println!("  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8}  limits", "seam", "secs", "gap m", "heading°", "v/v_max", "acc");
+    println!(
+        "  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8}  {:<8}  self-collision",
+        "seam", "secs", "gap m", "heading°", "v/v_max", "acc", "limits"
+    );
     for seam in &seams {
         println!(
-            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1}  {}",
+            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1}  {:<8}  {}",
             format!("{} → {}", seam.from, seam.to),
             seam.transition_secs,
             seam.root_position_gap_m,
             seam.heading_gap_deg,
             seam.max_speed_to_limit,
             seam.max_joint_acc_rad_per_sec2,
-            if seam.limits_respected { "kept" } else { "VIOLATED" }
+            if seam.limits_respected { "kept" } else { "VIOLATED" },
+            self_collision(seam)
         );
     }
     Ok(())

@@ -316,6 +316,7 @@ fn the_demo_writes_every_format() {
     assert_eq!(segments[1]["kind"], "transition");
     let seam = &json["seams"][0];
     assert_eq!(seam["limits_respected"], true);
+    assert_eq!(seam["self_collision_frames"], 0);
     assert!(seam["root_position_gap_m"].as_f64().unwrap() < 1e-3);
     assert!(seam["heading_gap_deg"].as_f64().unwrap() < 0.1);
     assert!(dir.join("sequence.segments.json").is_file());

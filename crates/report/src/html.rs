@@ -159,17 +159,25 @@ fn task_section(out: &mut String, task: &TaskReport) -> Result<(), FigureError> 
         );
         if !seq.seams.is_empty() {
             out.push_str(
-                "<table><tr><th>seam</th><th>transition s</th><th>v/v<sub>max</sub></th><th>limits</th></tr>\n",
+                "<table><tr><th>seam</th><th>transition s</th><th>v/v<sub>max</sub></th><th>limits</th><th>self-collision</th></tr>\n",
             );
             for s in &seq.seams {
                 let _ = writeln!(
                     out,
-                    "<tr><td>{} → {}</td><td class=\"num\">{:.2}</td><td class=\"num\">{:.2}</td><td>{}</td></tr>",
+                    "<tr><td>{} → {}</td><td class=\"num\">{:.2}</td><td class=\"num\">{:.2}</td><td>{}</td><td>{}</td></tr>",
                     escape(&s.from),
                     escape(&s.to),
                     s.transition_secs,
                     s.max_speed_to_limit,
-                    if s.limits_respected { "kept" } else { "<span class=\"rejected\">violated</span>" }
+                    if s.limits_respected { "kept" } else { "<span class=\"rejected\">violated</span>" },
+                    match (s.self_collision_frames_interpolated, s.self_collision_frames) {
+                        (0, 0) => "none".to_owned(),
+                        (before, 0) => format!("cleared ({before} frames)"),
+                        (_, left) => format!(
+                            "<span class=\"rejected\">{left} frames, up to {:.0} mm</span>",
+                            1000.0 * s.self_collision_depth_m
+                        ),
+                    }
                 );
             }
             out.push_str("</table>\n");

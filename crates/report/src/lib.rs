@@ -102,6 +102,14 @@ pub struct SeamRow {
     pub transition_secs: f64,
     pub max_speed_to_limit: f64,
     pub limits_respected: bool,
+    /// Transition frames where the interpolation took the robot's bodies into each other, and
+    /// those left so once the transition was bent clear (with the deepest left, metres).
+    #[serde(default)]
+    pub self_collision_frames_interpolated: usize,
+    #[serde(default)]
+    pub self_collision_frames: usize,
+    #[serde(default)]
+    pub self_collision_depth_m: f64,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

@@ -271,6 +271,29 @@ impl Robot {
         self.body_index(self.config.end_effectors.get(role)?)
     }
 
+    /// The body a joint moves (the one it sits in; index into [`Self::body_names`]).
+    pub fn joint_body(&self, joint: usize) -> usize {
+        self.model.dof_bodyid()[self.joints[joint].dof_index] as usize - 1
+    }
+
+    /// Mass of a body and everything it carries, kg.
+    pub fn subtree_mass_kg(&self, body: usize) -> f64 {
+        self.model.body_subtreemass()[body + 1]
+    }
+
+    /// Whether `body` is `ancestor` or hangs below it in the kinematic tree.
+    pub fn is_in_subtree(&self, body: usize, ancestor: usize) -> bool {
+        let parents = self.model.body_parentid();
+        let mut id = body + 1;
+        while id != 0 {
+            if id == ancestor + 1 {
+                return true;
+            }
+            id = parents[id] as usize;
+        }
+        false
+    }
+
     /// Checks that a motion was made for this robot (same joints, same order).
     pub fn check_joint_names(&self, names: &[String]) -> Result<(), RobotError> {
         if names.len() != self.joints.len() {

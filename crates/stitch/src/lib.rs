@@ -4,14 +4,17 @@
 //! previous one ended — same root position in x and y and same heading (yaw only; roll, pitch and
 //! height stay the clip's own, so it stays on the ground) — and inserts a transition whose joint
 //! angles follow quintic polynomials that match position and velocity at both ends, with the root
-//! orientation slerped along the same profile. The transition's length is chosen from the robot's
-//! joint velocity and acceleration limits unless given. The result is a [`MotionSequence`] that
-//! keeps every clip's name and frame range, so training can sample start times per clip and
-//! evaluation can score per segment. [`mirror`] swaps left and right (a data augmentation), with
-//! the robot's mirror table from its config.
+//! orientation slerped along the same profile. Where the interpolated joints would take the robot's
+//! bodies into each other (a hand through the pelvis), the transition is bent clear, with the seams
+//! left as they were. The transition's length is chosen from the robot's joint velocity and
+//! acceleration limits unless given. The result is a [`MotionSequence`] that keeps every clip's name
+//! and frame range, so training can sample start times per clip and evaluation can score per
+//! segment. [`mirror`] swaps left and right (a data augmentation), with the robot's mirror table from
+//! its config.
 
 #![cfg_attr(not(test), deny(clippy::unwrap_used))]
 
+mod clearance;
 mod mirror;
 mod quintic;
 mod sequence;

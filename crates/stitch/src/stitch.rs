@@ -2,6 +2,7 @@ use serde::Serialize;
 use understudy_motion::{Fps, Quat, RobotMotion, Vec3};
 use understudy_robot::Robot;
 
+use crate::clearance::{Clearance, Pose, clear_transition};
 use crate::quintic::Quintic;
 use crate::sequence::{MotionSequence, Segment, SegmentKind};
 
@@ -35,10 +36,15 @@ pub struct StitchOptions {
     pub max_transition_secs: f64,
     /// Frame rate of the result (default: the first clip's).
     pub fps: Option<Fps>,
+    /// Move the transitions' joints where they would take the robot's bodies into each other
+    /// (see `clearance`); the clips' own frames are never changed. Off, the seam reports still
+    /// measure the interpenetration.
+    pub clear_self_collisions: bool,
 }
 
 impl Default for StitchOptions {
-    /// Auto length, half the velocity limits, 40 rad/s², between 0.2 and 3 s.
+    /// Auto length, half the velocity limits, 40 rad/s², between 0.2 and 3 s; transitions kept
+    /// clear of self-collisions.
     fn default() -> Self {
         Self {
             transition: TransitionLength::Auto,
@@ -47,6 +53,7 @@ impl Default for StitchOptions {
             min_transition_secs: 0.2,
             max_transition_secs: 3.0,
             fps: None,
+            clear_self_collisions: true,
         }
     }
 }
@@ -85,6 +92,13 @@ pub struct SeamReport {
     pub max_joint_acc_rad_per_sec2: f64,
     /// No joint leaves its range or exceeds its velocity limit in the transition.
     pub limits_respected: bool,
+    /// Transition frames where the robot's bodies went into each other deeper than at the clips'
+    /// ends, as interpolated, and the deepest such interpenetration, metres.
+    pub self_collision_frames_interpolated: usize,
+    pub self_collision_depth_interpolated_m: f64,
+    /// The same once cleared (equal to the above with clearing off).
+    pub self_collision_frames: usize,
+    pub self_collision_depth_m: f64,
 }
 
 /// Heading: the yaw of the root's forward (x) axis.
@@ -184,52 +198,42 @@ pub fn stitch(
         let start_velocity_root =
             if motion.frames() > 1 { turn * (motion.root_pos()[1] - motion.root_pos()[0]) / dt } else { Vec3::zeros() };
 
-        let length_frames = match options.transition {
+        let ends = SeamEnds {
+            last_root_pos: root_pos[last],
+            last_root_quat: root_quat[last],
+            last_joints: &joint_pos[last * n..],
+            end_velocity_root,
+            q_end: &q_end,
+            next: &motion,
+            turn,
+            start_velocity_root,
+            q_start: &q_start,
+        };
+        let mut length_frames = match options.transition {
             TransitionLength::Secs(secs) => (secs * fps.get()).round().max(0.0) as usize,
             TransitionLength::Auto => auto_length(robot, &q_end, &q_start, fps, options),
         };
-        let duration = (length_frames + 1) as f64 * dt;
-        // The root travels on during the transition at the mean of the two clip speeds.
-        let travel = (end_velocity_root + start_velocity_root) * (0.5 * duration);
-        let offset = root_pos[last] + Vec3::new(travel.x, travel.y, 0.0);
-        let place = |p: &Vec3| -> Vec3 {
-            let relative = turn * (p - motion.root_pos()[0]);
-            Vec3::new(offset.x + relative.x, offset.y + relative.y, p.z)
-        };
-        let next_first_pos = place(&motion.root_pos()[0]);
-        let next_first_quat = turn * motion.root_quat()[0];
-
-        let joint_curves: Vec<Quintic> = (0..n)
-            .map(|j| Quintic::new((q_end[j].0, q_end[j].1, 0.0), (q_start[j].0, q_start[j].1, 0.0), duration))
-            .collect();
-        let root_curves: Vec<Quintic> = (0..3)
-            .map(|k| {
-                Quintic::new(
-                    (root_pos[last][k], end_velocity_root[k], 0.0),
-                    (next_first_pos[k], start_velocity_root[k], 0.0),
-                    duration,
-                )
-            })
-            .collect();
-        let blend = Quintic::new((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), duration);
-        let from_quat = root_quat[last];
-        for k in 1..=length_frames {
-            let t = k as f64 * dt;
-            root_pos.push(Vec3::new(
-                root_curves[0].position(t),
-                root_curves[1].position(t),
-                root_curves[2].position(t),
-            ));
-            let s = blend.position(t);
-            root_quat.push(from_quat.try_slerp(&next_first_quat, s, 1e-12).unwrap_or(next_first_quat));
-            // A quintic that leaves with speed can overshoot; the joint ranges are hard.
-            joint_pos.extend(
-                joint_curves
-                    .iter()
-                    .zip(joints)
-                    .map(|(c, joint)| c.position(t).clamp(joint.range_rad[0], joint.range_rad[1])),
-            );
+        let mut transition = ends.transition(robot, length_frames, dt, options.clear_self_collisions);
+        // Bending a transition clear of the body speeds its joints up; an automatic length grows
+        // until the bent one is within the allowances again (or as fast as the plain one was).
+        if options.transition == TransitionLength::Auto && transition.clearance.frames_before > 0 {
+            let plain = ends.transition(robot, length_frames, dt, false).peaks(robot, &ends, dt);
+            let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
+            let within = |(speed, acc): (f64, f64)| {
+                speed <= plain.0.max(options.velocity_limit_fraction) + 1e-9
+                    && acc <= plain.1.max(options.max_joint_acceleration_rad_per_sec2) + 1e-9
+            };
+            while !within(transition.peaks(robot, &ends, dt)) && length_frames < max_frames {
+                length_frames = (length_frames + length_frames.div_ceil(5)).min(max_frames);
+                transition = ends.transition(robot, length_frames, dt, true);
+            }
         }
+        let Transition { root_pos: t_root_pos, root_quat: t_root_quat, joint_pos: t_joint_pos, .. } = &transition;
+        root_pos.extend_from_slice(t_root_pos);
+        root_quat.extend_from_slice(t_root_quat);
+        joint_pos.extend_from_slice(t_joint_pos);
+        let (duration, clearance, place) = (transition.duration, transition.clearance, transition.place);
+        let place = |p: &Vec3| place.apply(p);
         segments.push(Segment {
             name: format!("{} → {}", clips[index - 1].name, clip.name),
             kind: SegmentKind::Transition,
@@ -246,8 +250,7 @@ pub fn stitch(
             start_frame: clip_start,
             end_frame: root_pos.len(),
         });
-        let curve_at =
-            |t: f64| Vec3::new(root_curves[0].position(t), root_curves[1].position(t), root_curves[2].position(t));
+        let curve_at = |t: f64| transition.root_at(t);
         let gaps = SeamGaps {
             root_position_m: (curve_at(duration) - root_pos[clip_start])
                 .norm()
@@ -255,10 +258,155 @@ pub fn stitch(
             heading_deg: wrap(heading(&root_quat[clip_start]) - heading(&root_quat[last])).abs().to_degrees(),
         };
         let names = (clips[index - 1].name.as_str(), clip.name.as_str());
-        seams.push(seam_report(robot, names, gaps, &root_pos, &joint_pos, last, clip_start, dt));
+        let mut seam = seam_report(robot, names, gaps, &root_pos, &joint_pos, last, clip_start, dt);
+        seam.self_collision_frames_interpolated = clearance.frames_before;
+        seam.self_collision_depth_interpolated_m = clearance.depth_before_m;
+        seam.self_collision_frames = clearance.frames_after;
+        seam.self_collision_depth_m = clearance.depth_after_m;
+        seams.push(seam);
     }
     let motion = RobotMotion::new(fps, robot.joint_names().clone(), root_pos, root_quat, joint_pos)?;
     Ok((MotionSequence { motion, segments }, seams))
+}
+
+/// Where a transition starts and where it must end up: the last frame before it (with its
+/// root and joint velocities) and the next clip (its heading turned to the previous one's, with
+/// its starting velocities).
+struct SeamEnds<'a> {
+    last_root_pos: Vec3,
+    last_root_quat: Quat,
+    last_joints: &'a [f64],
+    end_velocity_root: Vec3,
+    q_end: &'a [(f64, f64)],
+    next: &'a RobotMotion,
+    turn: Quat,
+    start_velocity_root: Vec3,
+    q_start: &'a [(f64, f64)],
+}
+
+/// Where the next clip's root positions go: turned about its first frame, moved onto `offset` in
+/// x and y; heights stay the clip's own.
+#[derive(Debug, Clone, Copy)]
+struct Placement {
+    origin: Vec3,
+    turn: Quat,
+    offset: Vec3,
+}
+
+impl Placement {
+    fn apply(&self, p: &Vec3) -> Vec3 {
+        let relative = self.turn * (p - self.origin);
+        Vec3::new(self.offset.x + relative.x, self.offset.y + relative.y, p.z)
+    }
+}
+
+/// One built transition: its frames (the ends excluded), the root's curves, where the next clip
+/// goes, and what clearing it of self-collisions did.
+struct Transition {
+    root_pos: Vec<Vec3>,
+    root_quat: Vec<Quat>,
+    joint_pos: Vec<f64>,
+    root_curves: [Quintic; 3],
+    duration: f64,
+    place: Placement,
+    clearance: Clearance,
+}
+
+impl Transition {
+    fn root_at(&self, t: f64) -> Vec3 {
+        Vec3::new(self.root_curves[0].position(t), self.root_curves[1].position(t), self.root_curves[2].position(t))
+    }
+
+    /// The fastest joint (share of its velocity limit) and the largest joint acceleration (rad/s²)
+    /// from the frame before the transition to the next clip's first, by finite differences.
+    fn peaks(&self, robot: &Robot, ends: &SeamEnds<'_>, dt: f64) -> (f64, f64) {
+        let n = robot.joints().len();
+        let frames: Vec<&[f64]> = std::iter::once(ends.last_joints)
+            .chain(self.joint_pos.chunks(n))
+            .chain(std::iter::once(&ends.next.joint_pos()[..n]))
+            .collect();
+        let (mut speed, mut acc) = (0.0_f64, 0.0_f64);
+        for (j, joint) in robot.joints().iter().enumerate() {
+            for w in frames.windows(2) {
+                speed = speed.max((w[1][j] - w[0][j]).abs() / dt / joint.velocity_limit_rad_per_sec);
+            }
+            for w in frames.windows(3) {
+                acc = acc.max((w[2][j] - 2.0 * w[1][j] + w[0][j]).abs() / (dt * dt));
+            }
+        }
+        (speed, acc)
+    }
+}
+
+impl SeamEnds<'_> {
+    /// The transition of `length_frames` frames: quintics in every joint and the root position,
+    /// the root orientation slerped along the same profile, its self-collisions measured and
+    /// (with `clear`) bent clear of.
+    fn transition(&self, robot: &Robot, length_frames: usize, dt: f64, clear: bool) -> Transition {
+        let joints = robot.joints();
+        let duration = (length_frames + 1) as f64 * dt;
+        // The root travels on during the transition at the mean of the two clip speeds.
+        let travel = (self.end_velocity_root + self.start_velocity_root) * (0.5 * duration);
+        let place = Placement {
+            origin: self.next.root_pos()[0],
+            turn: self.turn,
+            offset: self.last_root_pos + Vec3::new(travel.x, travel.y, 0.0),
+        };
+        let next_first_pos = place.apply(&self.next.root_pos()[0]);
+        let next_first_quat = self.turn * self.next.root_quat()[0];
+        let joint_curves: Vec<Quintic> = (0..joints.len())
+            .map(|j| {
+                Quintic::new(
+                    (self.q_end[j].0, self.q_end[j].1, 0.0),
+                    (self.q_start[j].0, self.q_start[j].1, 0.0),
+                    duration,
+                )
+            })
+            .collect();
+        let root_curves = [0, 1, 2].map(|k| {
+            Quintic::new(
+                (self.last_root_pos[k], self.end_velocity_root[k], 0.0),
+                (next_first_pos[k], self.start_velocity_root[k], 0.0),
+                duration,
+            )
+        });
+        let blend = Quintic::new((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), duration);
+        let mut built = Transition {
+            root_pos: Vec::with_capacity(length_frames),
+            root_quat: Vec::with_capacity(length_frames),
+            joint_pos: Vec::with_capacity(length_frames * joints.len()),
+            root_curves,
+            duration,
+            place,
+            clearance: Clearance::default(),
+        };
+        for k in 1..=length_frames {
+            let t = k as f64 * dt;
+            built.root_pos.push(built.root_at(t));
+            let s = blend.position(t);
+            built.root_quat.push(self.last_root_quat.try_slerp(&next_first_quat, s, 1e-12).unwrap_or(next_first_quat));
+            // A quintic that leaves with speed can overshoot; the joint ranges are hard.
+            built.joint_pos.extend(
+                joint_curves
+                    .iter()
+                    .zip(joints)
+                    .map(|(c, joint)| c.position(t).clamp(joint.range_rad[0], joint.range_rad[1])),
+            );
+        }
+        if length_frames > 0 {
+            let ends = [
+                Pose { root_pos: self.last_root_pos, root_quat: self.last_root_quat, joints: self.last_joints },
+                Pose {
+                    root_pos: next_first_pos,
+                    root_quat: next_first_quat,
+                    joints: &self.next.joint_pos()[..joints.len()],
+                },
+            ];
+            built.clearance =
+                clear_transition(robot, &built.root_pos, &built.root_quat, &mut built.joint_pos, ends, dt, clear);
+        }
+        built
+    }
 }
 
 /// The fewest transition frames whose quintics keep every joint within the speed and
@@ -343,5 +491,9 @@ fn seam_report(
         max_speed_to_limit: ratio,
         max_joint_acc_rad_per_sec2: acc,
         limits_respected: respected,
+        self_collision_frames_interpolated: 0,
+        self_collision_depth_interpolated_m: 0.0,
+        self_collision_frames: 0,
+        self_collision_depth_m: 0.0,
     }
 }

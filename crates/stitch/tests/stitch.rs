@@ -158,3 +158,54 @@ fn a_mirrored_right_wave_is_a_left_wave() {
     assert!(raised.z > lowered.z + 0.2, "the original raises its right hand");
     assert!(mirrored_left.z > mirrored_right.z + 0.2, "the mirror raises its left hand");
 }
+
+/// The deepest interpenetration of two of the robot's bodies at one frame, metres (0: none).
+fn deepest_self_contact(kinematics: &mut Kinematics<'_>, motion: &RobotMotion, frame: usize) -> f64 {
+    kinematics.set_configuration(&motion.root_pos()[frame], &motion.root_quat()[frame], motion.joint_pos_at(frame));
+    kinematics.forward();
+    kinematics.self_collisions().iter().map(|p| p.2).fold(0.0, f64::max)
+}
+
+#[test]
+fn a_transition_that_would_pass_a_hand_through_the_pelvis_is_bent_clear_of_it() {
+    // Getting up from the floor ends with the right hand by the hip; the boxer starts in guard.
+    // Interpolated joint by joint, the hand goes through the pelvis on the way up.
+    let robot = g1();
+    let fps = Fps::new(50.0).unwrap();
+    let getup = retargeted(&robot, "lafan1/CLIP_fallAndGetUp1_subject1_680_800.bvh").resample(fps).smoothed(0.04);
+    let boxing = trim("boxing", &retargeted(&robot, "xsens/251021_04_boxing_120Hz_cm_3DsMax.bvh"), 0.0, 3.0)
+        .unwrap()
+        .resample(fps)
+        .smoothed(0.04);
+    let clips =
+        [Clip { name: "getup".into(), motion: getup.clone() }, Clip { name: "boxing".into(), motion: boxing.clone() }];
+    let plain = StitchOptions { clear_self_collisions: false, ..StitchOptions::default() };
+    let (_, seams) = stitch(&robot, &clips, &plain).unwrap();
+    let seam = &seams[0];
+    assert!(seam.self_collision_frames_interpolated >= 5, "{seam:?}");
+    assert!(seam.self_collision_depth_interpolated_m > 0.03, "{seam:?}");
+    assert_eq!(seam.self_collision_frames, seam.self_collision_frames_interpolated);
+
+    let (sequence, seams) = stitch(&robot, &clips, &StitchOptions::default()).unwrap();
+    let seam = &seams[0];
+    assert!(seam.self_collision_frames_interpolated > 0, "{seam:?}");
+    assert_eq!(seam.self_collision_frames, 0, "{seam:?}");
+    assert!(seam.limits_respected && seam.max_speed_to_limit <= 0.5, "{seam:?}");
+    assert!(seam.root_acceleration_at_seam_m_per_sec2 < 20.0, "{seam:?}");
+    // Measured independently, frame by frame: nothing deeper than at the clips' ends, 2 mm given.
+    let mut kinematics = Kinematics::new(&robot);
+    let transition = sequence.segments.iter().find(|s| s.kind == SegmentKind::Transition).unwrap();
+    let (last, next) = (transition.start_frame - 1, transition.end_frame);
+    let allowed = deepest_self_contact(&mut kinematics, &sequence.motion, last).max(deepest_self_contact(
+        &mut kinematics,
+        &sequence.motion,
+        next,
+    ));
+    for frame in transition.start_frame..transition.end_frame {
+        let depth = deepest_self_contact(&mut kinematics, &sequence.motion, frame);
+        assert!(depth <= allowed + 0.002, "frame {frame}: {depth} m deep");
+    }
+    // The clips' own frames are untouched; only the transition moved.
+    assert_eq!(&sequence.motion.joint_pos()[..getup.joint_pos().len()], getup.joint_pos());
+    assert_eq!(&sequence.motion.joint_pos()[next * getup.joint_count()..], boxing.joint_pos());
+}

@@ -105,6 +105,9 @@ pub fn stitch_sequence(
                 transition_secs: s.transition_secs,
                 max_speed_to_limit: s.max_speed_to_limit,
                 limits_respected: s.limits_respected,
+                self_collision_frames_interpolated: s.self_collision_frames_interpolated,
+                self_collision_frames: s.self_collision_frames,
+                self_collision_depth_m: s.self_collision_depth_m,
             })
             .collect(),
     })
