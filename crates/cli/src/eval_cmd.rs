@@ -215,9 +215,6 @@ struct Sums {
 }
 
 pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
-    if args.episodes == 0 {
-        return Err(Failure::new("--episodes must be at least 1", "e.g. `--episodes 16`"));
-    }
     if let Some(path) = args.recording {
         crate::view_cmd::require_feature(path)?;
         let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -229,28 +226,67 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         }
     }
     let source = Source::open(args.run, args.motion)?;
-    let (robot, motion, clips) = load_motion(&source.motion, &source.read_args)?;
-    let mut config = source.env_config.clone();
-    if args.clean {
-        config = config.without_noise();
+    let setup = Setup::new(args, &source)?;
+    evaluate_with(args, source, &setup)
+}
+
+/// What evaluating needs besides the policy: the robot, the motion and its tracking reference
+/// (inverse-dynamics table included), and the environment's settings. The same for every
+/// checkpoint of a run, so `--checkpoints` builds it once.
+struct Setup {
+    robot: understudy_robot::Robot,
+    /// The motion as read, for the recording.
+    #[cfg(feature = "view")]
+    motion: RobotMotion,
+    reference: Arc<TrackingReference>,
+    config: EnvConfig,
+    payload_kg: f64,
+}
+
+impl Setup {
+    fn new(args: &EvalArgs<'_>, source: &Source) -> Result<Self, Failure> {
+        if args.episodes == 0 {
+            return Err(Failure::new("--episodes must be at least 1", "e.g. `--episodes 16`"));
+        }
+        let (robot, motion, clips) = load_motion(&source.motion, &source.read_args)?;
+        let mut config = source.env_config.clone();
+        if args.clean {
+            config = config.without_noise();
+        }
+        config.noise.enabled = false;
+        config.randomization.push = None;
+        config.sampling.from_start = true;
+        config.sampling.adaptive = false;
+        let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &config)?)?);
+        let steps = reference.frames() - 1;
+        // No time limit inside the reference: trials end at its end, a segment's end, or a failure.
+        config.episode_secs = (steps + 2) as f64 / reference.fps().get();
+        let payload_kg = args.payload_kg.unwrap_or(0.0);
+        if payload_kg > 0.0 {
+            config.payload.push(Payload { body: args.payload_body.to_owned(), mass_kg: payload_kg });
+        }
+        Ok(Self {
+            robot,
+            #[cfg(feature = "view")]
+            motion,
+            reference,
+            config,
+            payload_kg,
+        })
     }
-    config.noise.enabled = false;
-    config.randomization.push = None;
-    config.sampling.from_start = true;
-    config.sampling.adaptive = false;
-    let reference = Arc::new(TrackingReference::new(&robot, &motion, &clips, control_fps(&robot, &config)?)?);
+}
+
+/// [`evaluate`] on a prepared [`Setup`]: fresh environments (so every policy meets the same start
+/// noise and randomization), the source's policy, the trials.
+fn evaluate_with(args: &EvalArgs<'_>, source: Source, setup: &Setup) -> Result<EvalReport, Failure> {
+    let Setup { robot, config, .. } = setup;
+    let (reference, payload_kg) = (setup.reference.clone(), setup.payload_kg);
     let steps = reference.frames() - 1;
-    // No time limit inside the reference: trials end at its end, a segment's end, or a failure.
-    config.episode_secs = (steps + 2) as f64 / reference.fps().get();
-    let payload_kg = args.payload_kg.unwrap_or(0.0);
-    if payload_kg > 0.0 {
-        config.payload.push(Payload { body: args.payload_body.to_owned(), mass_kg: payload_kg });
-    }
-    let mut env = tracking_env(&robot, reference.clone(), config, args.episodes)?;
+    let mut env = tracking_env(robot, reference.clone(), config.clone(), args.episodes)?;
     let motion_path = source.motion.clone();
     let (mut policy, iteration) = source.policy(&env)?;
 
-    let scorer = Scorer::new(&robot, env.env.spec());
+    let scorer = Scorer::new(robot, env.env.spec());
     let mut first = FirstEpisode {
         dt: 1.0 / reference.fps().get(),
         joint_names: robot.joint_names().to_vec(),
@@ -304,12 +340,12 @@ pub fn evaluate(args: &EvalArgs<'_>) -> Result<EvalReport, Failure> {
         let format = crate::convert::format_from_extension(path).ok_or_else(|| {
             Failure::new(format!("{}: unknown motion format", path.display()), "use .npz, .csv, .pkl or .umotion")
         })?;
-        crate::convert::write_robot(path, format, rollout, &robot)?;
+        crate::convert::write_robot(path, format, rollout, robot)?;
         eprintln!("wrote {} ({} steps of the first episode)", path.display(), first.steps());
     }
     if let (Some(path), Some(rollout)) = (args.recording, &rollout) {
         #[cfg(feature = "view")]
-        crate::view_cmd::record_reference_and_policy(path, "understudy eval", &robot, &motion, Some(rollout))?
+        crate::view_cmd::record_reference_and_policy(path, "understudy eval", robot, &setup.motion, Some(rollout))?
             .finish()?;
         #[cfg(not(feature = "view"))]
         let _ = rollout;
@@ -695,10 +731,16 @@ pub fn sweep(args: &EvalArgs<'_>) -> Result<Vec<CheckpointResult>, Failure> {
         return Err(Failure::new(format!("{} holds no checkpoint yet", run.dir.display()), hint));
     }
     let mut results = Vec::with_capacity(found.len());
+    let mut setup = None;
     for (k, (iteration, dir)) in found.iter().enumerate() {
         eprintln!("checkpoint {} of {}: iteration {iteration}", k + 1, found.len());
         let one = EvalArgs { run: dir, segments: false, trace: false, checkpoints: false, ..*args };
-        let report = evaluate(&one)?;
+        let source = Source::open(dir, args.motion)?;
+        let setup = match &mut setup {
+            Some(setup) => setup,
+            None => setup.insert(Setup::new(&one, &source)?),
+        };
+        let report = evaluate_with(&one, source, setup)?;
         let state = TrainerState::read(dir)
             .map_err(|e| Failure::new(e.to_string(), "the checkpoint is damaged; delete its folder"))?;
         results.push(CheckpointResult {
