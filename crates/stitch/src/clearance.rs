@@ -217,6 +217,9 @@ pub(crate) fn clear_transition(
         depth_before_m: deepest.map_or(0.0, |(_, d)| d),
         depth_after_m: deepest.map_or(0.0, |(_, d)| d),
     };
+    // Each round may touch something else; the best transition seen is the one kept (the
+    // interpolated one unless a round improved on it).
+    let mut best = (report.depth_after_m, report.frames_after, joint_pos.to_vec());
     for _ in 0..if bend { MAX_ROUNDS } else { 0 } {
         let Some((peak, _)) = deepest else { break };
         let pose =
@@ -231,10 +234,16 @@ pub(crate) fn clear_transition(
             }
         }
         let (colliding, next) = scan(&mut clearer, joint_pos);
-        report.frames_after = colliding;
-        report.depth_after_m = next.map_or(0.0, |(_, d)| d);
+        let depth = next.map_or(0.0, |(_, d)| d);
+        if (depth, colliding) < (best.0, best.1) {
+            best = (depth, colliding, joint_pos.to_vec());
+        }
         deepest = next;
     }
+    let (depth, colliding, kept) = best;
+    joint_pos.copy_from_slice(&kept);
+    report.frames_after = colliding;
+    report.depth_after_m = depth;
     report
 }
 

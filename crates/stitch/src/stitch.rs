@@ -215,17 +215,27 @@ pub fn stitch(
         };
         let mut transition = ends.transition(robot, length_frames, dt, options.clear_self_collisions);
         // Bending a transition clear of the body speeds its joints up; an automatic length grows
-        // until the bent one is within the allowances again (or as fast as the plain one was).
-        if options.transition == TransitionLength::Auto && transition.clearance.frames_before > 0 {
+        // until a bent one is clear and within the allowances again (or as fast as the plain one
+        // was). If none is, the first length's stays.
+        if options.clear_self_collisions
+            && options.transition == TransitionLength::Auto
+            && transition.clearance.frames_before > 0
+        {
             let plain = ends.transition(robot, length_frames, dt, false).peaks(robot, &ends, dt);
             let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
-            let within = |(speed, acc): (f64, f64)| {
-                speed <= plain.0.max(options.velocity_limit_fraction) + 1e-9
+            let fits = |candidate: &Transition| {
+                let (speed, acc) = candidate.peaks(robot, &ends, dt);
+                candidate.clearance.frames_after == 0
+                    && speed <= plain.0.max(options.velocity_limit_fraction) + 1e-9
                     && acc <= plain.1.max(options.max_joint_acceleration_rad_per_sec2) + 1e-9
             };
-            while !within(transition.peaks(robot, &ends, dt)) && length_frames < max_frames {
-                length_frames = (length_frames + length_frames.div_ceil(5)).min(max_frames);
-                transition = ends.transition(robot, length_frames, dt, true);
+            let mut longer = length_frames;
+            while !fits(&transition) && longer < max_frames {
+                longer = (longer + longer.div_ceil(5)).min(max_frames);
+                let candidate = ends.transition(robot, longer, dt, true);
+                if fits(&candidate) {
+                    (transition, length_frames) = (candidate, longer);
+                }
             }
         }
         let Transition { root_pos: t_root_pos, root_quat: t_root_quat, joint_pos: t_joint_pos, .. } = &transition;
