@@ -87,9 +87,10 @@ impl<'r> Clearer<'r> {
             jac_b: vec![0.0; 3 * nv],
         };
         for end in ends {
-            for contact in clearer.contacts(&end) {
-                let depth = clearer.allowance.entry(pair(&contact)).or_insert(0.0);
-                *depth = depth.max(contact.depth_m);
+            let contacts = clearer.contacts(&end);
+            for (a, b, depth) in Kinematics::pair_depths(&contacts) {
+                let allowed = clearer.allowance.entry((a, b)).or_insert(0.0);
+                *allowed = allowed.max(depth);
             }
         }
         clearer

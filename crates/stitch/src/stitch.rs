@@ -221,7 +221,7 @@ pub fn stitch(
             && options.transition == TransitionLength::Auto
             && transition.clearance.frames_before > 0
         {
-            let plain = ends.transition(robot, length_frames, dt, false).peaks(robot, &ends, dt);
+            let plain = transition.plain_peaks;
             let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
             let fits = |candidate: &Transition| {
                 let (speed, acc) = candidate.peaks(robot, &ends, dt);
@@ -320,6 +320,8 @@ struct Transition {
     duration: f64,
     place: Placement,
     clearance: Clearance,
+    /// [`Transition::peaks`] as interpolated, before clearing.
+    plain_peaks: (f64, f64),
 }
 
 impl Transition {
@@ -389,6 +391,7 @@ impl SeamEnds<'_> {
             duration,
             place,
             clearance: Clearance::default(),
+            plain_peaks: (0.0, 0.0),
         };
         for k in 1..=length_frames {
             let t = k as f64 * dt;
@@ -403,6 +406,7 @@ impl SeamEnds<'_> {
                     .map(|(c, joint)| c.position(t).clamp(joint.range_rad[0], joint.range_rad[1])),
             );
         }
+        built.plain_peaks = built.peaks(robot, self, dt);
         if length_frames > 0 {
             let ends = [
                 Pose { root_pos: self.last_root_pos, root_quat: self.last_root_quat, joints: self.last_joints },
