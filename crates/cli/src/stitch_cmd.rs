@@ -109,6 +109,20 @@ fn self_collision(seam: &SeamReport) -> String {
     }
 }
 
+/// The seam's limits column: the hard ranges and velocity limits, and what pulling the transition
+/// within the soft limits took back.
+fn limits(seam: &SeamReport) -> String {
+    if !seam.limits_respected {
+        "VIOLATED".to_owned()
+    } else if seam.beyond_soft_limits_rad > 1e-6 {
+        format!("{:.2} rad past soft", seam.beyond_soft_limits_rad)
+    } else if seam.beyond_soft_limits_interpolated_rad > 1e-6 {
+        format!("pulled in {:.2} rad", seam.beyond_soft_limits_interpolated_rad)
+    } else {
+        "kept".to_owned()
+    }
+}
+
 pub fn run(args: StitchArgs<'_>) -> Outcome {
     let Stitched { sequence, seams, sidecar, sidecar_json } = stitch_files(&args)?;
     if args.json {
@@ -123,19 +137,19 @@ pub fn run(args: StitchArgs<'_>) -> Outcome {
         sidecar.display()
     );
     println!(
-        "  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8}  {:<8}  self-collision",
+        "  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8}  {:<18}  self-collision",
         "seam", "secs", "gap m", "heading°", "v/v_max", "acc", "limits"
     );
     for seam in &seams {
         println!(
-            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1}  {:<8}  {}",
+            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1}  {:<18}  {}",
             format!("{} → {}", seam.from, seam.to),
             seam.transition_secs,
             seam.root_position_gap_m,
             seam.heading_gap_deg,
             seam.max_speed_to_limit,
             seam.max_joint_acc_rad_per_sec2,
-            if seam.limits_respected { "kept" } else { "VIOLATED" },
+            limits(seam),
             self_collision(seam)
         );
     }

@@ -18,6 +18,8 @@ use nalgebra::{DMatrix, DVector};
 use understudy_motion::{Quat, Vec3};
 use understudy_robot::{Kinematics, Robot, SelfContact};
 
+use crate::quintic::bump;
+
 /// Interpenetration a transition may add to the clips' own at their ends before it counts, metres.
 const TOLERANCE_M: f64 = 0.002;
 /// Clearance a push aims for beyond touching, metres.
@@ -169,16 +171,6 @@ fn pair(contact: &SelfContact) -> (usize, usize) {
     (a.min(b), a.max(b))
 }
 
-/// A bump over `0 … duration` that is 1 at `peak` and leaves both ends with zero value, slope and
-/// curvature (minimum-jerk rises on either side).
-fn bump(t: f64, peak: f64, duration: f64) -> f64 {
-    let rise = |x: f64| {
-        let x = x.clamp(0.0, 1.0);
-        x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
-    };
-    if t <= peak { rise(t / peak) } else { rise((duration - t) / (duration - peak)) }
-}
-
 /// Clears the transition frames (`joint_pos`, `n` joints a frame; roots beside them) of
 /// interpenetration the clips' ends (`ends`: the frames before and after) do not already have;
 /// with `bend` false it only measures it. Frame `i` of the transition plays at `(i + 1) · dt`;
@@ -246,25 +238,4 @@ pub(crate) fn clear_transition(
     report.frames_after = colliding;
     report.depth_after_m = depth;
     report
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_bump_peaks_where_asked_and_leaves_the_ends_flat() {
-        let (peak, duration) = (0.3, 1.0);
-        assert!((bump(peak, peak, duration) - 1.0).abs() < 1e-12);
-        let h = 1e-4;
-        for end in [0.0, duration] {
-            assert!(bump(end, peak, duration).abs() < 1e-12);
-        }
-        // Slope at the ends: one-sided differences vanish to second order.
-        assert!(bump(h, peak, duration) < 1e-9);
-        assert!(bump(duration - h, peak, duration) < 1e-9);
-        // Rises to the peak, falls after it.
-        assert!(bump(0.1, peak, duration) < bump(0.2, peak, duration));
-        assert!(bump(0.5, peak, duration) > bump(0.8, peak, duration));
-    }
 }

@@ -3,11 +3,13 @@ use understudy_motion::{Fps, Quat, RobotMotion, Vec3};
 use understudy_robot::Robot;
 
 use crate::clearance::{Clearance, Pose, clear_transition};
-use crate::quintic::Quintic;
+use crate::limits::{beyond_soft_limits, pull_within_soft_limits};
+use crate::quintic::{Quintic, SeamCurve};
 use crate::sequence::{MotionSequence, Segment, SegmentKind};
 
-/// Samples per transition when checking a quintic's peak speed and acceleration.
-const PEAK_SAMPLES: usize = 64;
+/// How far a transition's first and last steps may outpace the clips' own speed at the seams
+/// (their end velocities are three-frame slopes), as a share of it.
+const SEAM_SPEED_TOLERANCE: f64 = 0.05;
 
 /// A named clip to stitch.
 #[derive(Debug, Clone)]
@@ -92,6 +94,11 @@ pub struct SeamReport {
     pub max_joint_acc_rad_per_sec2: f64,
     /// No joint leaves its range or exceeds its velocity limit in the transition.
     pub limits_respected: bool,
+    /// The furthest a transition joint went past its soft limit (the tracking reward's), radians,
+    /// as interpolated and as left: a joint that leaves a clip fast can swing past it, and is pulled
+    /// back in (so 0 unless a clip's own end frame lies beyond the soft limit).
+    pub beyond_soft_limits_interpolated_rad: f64,
+    pub beyond_soft_limits_rad: f64,
     /// Transition frames where the robot's bodies went into each other deeper than at the clips'
     /// ends, as interpolated, and the deepest such interpenetration, metres.
     pub self_collision_frames_interpolated: usize,
@@ -211,31 +218,43 @@ pub fn stitch(
         };
         let mut length_frames = match options.transition {
             TransitionLength::Secs(secs) => (secs * fps.get()).round().max(0.0) as usize,
-            TransitionLength::Auto => auto_length(robot, &q_end, &q_start, fps, options),
+            TransitionLength::Auto => ends.auto_length(robot, fps, options),
         };
-        let mut transition = ends.transition(robot, length_frames, dt, options.clear_self_collisions);
+        let mut transition = ends.transition(robot, length_frames, dt, options);
         // Bending a transition clear of the body speeds its joints up; an automatic length grows
         // until a bent one is clear and within the allowances again (or as fast as the plain one
-        // was). If none is, the first length's stays.
+        // was). If none is, the clear one that accelerates least (a shorter one unless a longer is
+        // 5 % gentler), and if none is clear, the first length's.
         if options.clear_self_collisions
             && options.transition == TransitionLength::Auto
             && transition.clearance.frames_before > 0
         {
             let plain = transition.plain_peaks;
             let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
-            let fits = |candidate: &Transition| {
+            let speed_allowed = plain.0.max(options.velocity_limit_fraction) + 1e-9;
+            let acc_allowed = plain.1.max(options.max_joint_acceleration_rad_per_sec2) + 1e-9;
+            // The acceleration of a candidate that is clear and within the speed allowance.
+            let clear_acc = |candidate: &Transition| {
                 let (speed, acc) = candidate.peaks(robot, &ends, dt);
-                candidate.clearance.frames_after == 0
-                    && speed <= plain.0.max(options.velocity_limit_fraction) + 1e-9
-                    && acc <= plain.1.max(options.max_joint_acceleration_rad_per_sec2) + 1e-9
+                (candidate.clearance.frames_after == 0 && speed <= speed_allowed).then_some(acc)
             };
-            let mut longer = length_frames;
-            while !fits(&transition) && longer < max_frames {
-                longer = (longer + longer.div_ceil(5)).min(max_frames);
-                let candidate = ends.transition(robot, longer, dt, true);
-                if fits(&candidate) {
-                    (transition, length_frames) = (candidate, longer);
+            let first_acc = clear_acc(&transition);
+            if first_acc.is_none_or(|acc| acc > acc_allowed) {
+                let mut kept = (transition, length_frames, first_acc.unwrap_or(f64::INFINITY));
+                let mut longer = length_frames;
+                while longer < max_frames {
+                    longer = (longer + longer.div_ceil(5)).min(max_frames);
+                    let built = ends.transition(robot, longer, dt, options);
+                    match clear_acc(&built) {
+                        Some(acc) if acc <= acc_allowed => {
+                            kept = (built, longer, acc);
+                            break;
+                        }
+                        Some(acc) if acc < 0.95 * kept.2 => kept = (built, longer, acc),
+                        _ => {}
+                    }
                 }
+                (transition, length_frames, _) = kept;
             }
         }
         let Transition { root_pos: t_root_pos, root_quat: t_root_quat, joint_pos: t_joint_pos, .. } = &transition;
@@ -269,6 +288,8 @@ pub fn stitch(
         };
         let names = (clips[index - 1].name.as_str(), clip.name.as_str());
         let mut seam = seam_report(robot, names, gaps, &root_pos, &joint_pos, last, clip_start, dt);
+        seam.beyond_soft_limits_interpolated_rad = transition.beyond_soft_limits_interpolated_rad;
+        seam.beyond_soft_limits_rad = beyond_soft_limits(robot, t_joint_pos);
         seam.self_collision_frames_interpolated = clearance.frames_before;
         seam.self_collision_depth_interpolated_m = clearance.depth_before_m;
         seam.self_collision_frames = clearance.frames_after;
@@ -320,8 +341,10 @@ struct Transition {
     duration: f64,
     place: Placement,
     clearance: Clearance,
-    /// [`Transition::peaks`] as interpolated, before clearing.
+    /// [`Transition::peaks`] within the soft limits, before clearing.
     plain_peaks: (f64, f64),
+    /// How far the joint curves went past the soft limits before they were pulled in, radians.
+    beyond_soft_limits_interpolated_rad: f64,
 }
 
 impl Transition {
@@ -329,13 +352,44 @@ impl Transition {
         Vec3::new(self.root_curves[0].position(t), self.root_curves[1].position(t), self.root_curves[2].position(t))
     }
 
-    /// The fastest joint (share of its velocity limit) and the largest joint acceleration (rad/s²)
-    /// from the frame before the transition to the next clip's first, by finite differences.
+    /// [`SeamEnds::peaks`] of this transition's joints.
     fn peaks(&self, robot: &Robot, ends: &SeamEnds<'_>, dt: f64) -> (f64, f64) {
+        ends.peaks(robot, &self.joint_pos, dt)
+    }
+}
+
+impl SeamEnds<'_> {
+    /// The fewest transition frames (between the options' shortest and longest) whose joints keep
+    /// within the speed and acceleration allowances, as built and measured frame by frame. The
+    /// speed allowance is no lower than the clips' own at the seams.
+    fn auto_length(&self, robot: &Robot, fps: Fps, options: &StitchOptions) -> usize {
+        let dt = fps.frame_time_secs();
+        let min_frames = (options.min_transition_secs * fps.get()).ceil() as usize;
+        let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
+        let seam_speed = robot
+            .joints()
+            .iter()
+            .zip(self.q_end.iter().zip(self.q_start))
+            .map(|(joint, (end, start))| end.1.abs().max(start.1.abs()) / joint.velocity_limit_rad_per_sec)
+            .fold(0.0, f64::max);
+        let speed_allowed = options.velocity_limit_fraction.max(seam_speed * (1.0 + SEAM_SPEED_TOLERANCE));
+        (min_frames..=max_frames)
+            .find(|&frames| {
+                let (joint_pos, _) = self.joint_frames(robot, frames, dt, options);
+                let (speed, acc) = self.peaks(robot, &joint_pos, dt);
+                speed <= speed_allowed && acc <= options.max_joint_acceleration_rad_per_sec2
+            })
+            .unwrap_or(max_frames)
+    }
+
+    /// The fastest joint (share of its velocity limit) and the largest joint acceleration (rad/s²)
+    /// from the frame before the transition frames `joint_pos` to the next clip's first, by finite
+    /// differences.
+    fn peaks(&self, robot: &Robot, joint_pos: &[f64], dt: f64) -> (f64, f64) {
         let n = robot.joints().len();
-        let frames: Vec<&[f64]> = std::iter::once(ends.last_joints)
-            .chain(self.joint_pos.chunks(n))
-            .chain(std::iter::once(&ends.next.joint_pos()[..n]))
+        let frames: Vec<&[f64]> = std::iter::once(self.last_joints)
+            .chain(joint_pos.chunks(n))
+            .chain(std::iter::once(&self.next.joint_pos()[..n]))
             .collect();
         let (mut speed, mut acc) = (0.0_f64, 0.0_f64);
         for (j, joint) in robot.joints().iter().enumerate() {
@@ -348,13 +402,36 @@ impl Transition {
         }
         (speed, acc)
     }
-}
 
-impl SeamEnds<'_> {
-    /// The transition of `length_frames` frames: quintics in every joint and the root position,
+    /// The joints of a transition of `length_frames` frames lasting `duration` s: a [`SeamCurve`]
+    /// per joint, pulled within the soft limits; with how far the curves went past them first.
+    fn joint_frames(&self, robot: &Robot, length_frames: usize, dt: f64, options: &StitchOptions) -> (Vec<f64>, f64) {
+        let joints = robot.joints();
+        let duration = (length_frames + 1) as f64 * dt;
+        let curves: Vec<SeamCurve> = (0..joints.len())
+            .map(|j| {
+                SeamCurve::new(self.q_end[j], self.q_start[j], duration, options.max_joint_acceleration_rad_per_sec2)
+            })
+            .collect();
+        let mut joint_pos: Vec<f64> =
+            (1..=length_frames).flat_map(|k| curves.iter().map(move |c| c.position(k as f64 * dt))).collect();
+        // A joint that leaves a clip fast can swing past its range: pulled back within the soft
+        // limits, and the hard ranges hold whatever the clips' ends are.
+        let beyond = beyond_soft_limits(robot, &joint_pos);
+        pull_within_soft_limits(robot, &mut joint_pos, [self.last_joints, &self.next.joint_pos()[..joints.len()]], dt);
+        for frame in joint_pos.chunks_mut(joints.len()) {
+            for (q, joint) in frame.iter_mut().zip(joints) {
+                *q = q.clamp(joint.range_rad[0], joint.range_rad[1]);
+            }
+        }
+        (joint_pos, beyond)
+    }
+
+    /// The transition of `length_frames` frames: a [`SeamCurve`] in every joint, quintics in the root
+    /// position,
     /// the root orientation slerped along the same profile, its self-collisions measured and
     /// (with `clear`) bent clear of.
-    fn transition(&self, robot: &Robot, length_frames: usize, dt: f64, clear: bool) -> Transition {
+    fn transition(&self, robot: &Robot, length_frames: usize, dt: f64, options: &StitchOptions) -> Transition {
         let joints = robot.joints();
         let duration = (length_frames + 1) as f64 * dt;
         // The root travels on during the transition at the mean of the two clip speeds.
@@ -366,15 +443,6 @@ impl SeamEnds<'_> {
         };
         let next_first_pos = place.apply(&self.next.root_pos()[0]);
         let next_first_quat = self.turn * self.next.root_quat()[0];
-        let joint_curves: Vec<Quintic> = (0..joints.len())
-            .map(|j| {
-                Quintic::new(
-                    (self.q_end[j].0, self.q_end[j].1, 0.0),
-                    (self.q_start[j].0, self.q_start[j].1, 0.0),
-                    duration,
-                )
-            })
-            .collect();
         let root_curves = [0, 1, 2].map(|k| {
             Quintic::new(
                 (self.last_root_pos[k], self.end_velocity_root[k], 0.0),
@@ -392,60 +460,35 @@ impl SeamEnds<'_> {
             place,
             clearance: Clearance::default(),
             plain_peaks: (0.0, 0.0),
+            beyond_soft_limits_interpolated_rad: 0.0,
         };
         for k in 1..=length_frames {
             let t = k as f64 * dt;
             built.root_pos.push(built.root_at(t));
             let s = blend.position(t);
             built.root_quat.push(self.last_root_quat.try_slerp(&next_first_quat, s, 1e-12).unwrap_or(next_first_quat));
-            // A quintic that leaves with speed can overshoot; the joint ranges are hard.
-            built.joint_pos.extend(
-                joint_curves
-                    .iter()
-                    .zip(joints)
-                    .map(|(c, joint)| c.position(t).clamp(joint.range_rad[0], joint.range_rad[1])),
-            );
         }
+        (built.joint_pos, built.beyond_soft_limits_interpolated_rad) =
+            self.joint_frames(robot, length_frames, dt, options);
+        let next_joints = &self.next.joint_pos()[..joints.len()];
         built.plain_peaks = built.peaks(robot, self, dt);
         if length_frames > 0 {
             let ends = [
                 Pose { root_pos: self.last_root_pos, root_quat: self.last_root_quat, joints: self.last_joints },
-                Pose {
-                    root_pos: next_first_pos,
-                    root_quat: next_first_quat,
-                    joints: &self.next.joint_pos()[..joints.len()],
-                },
+                Pose { root_pos: next_first_pos, root_quat: next_first_quat, joints: next_joints },
             ];
-            built.clearance =
-                clear_transition(robot, &built.root_pos, &built.root_quat, &mut built.joint_pos, ends, dt, clear);
+            built.clearance = clear_transition(
+                robot,
+                &built.root_pos,
+                &built.root_quat,
+                &mut built.joint_pos,
+                ends,
+                dt,
+                options.clear_self_collisions,
+            );
         }
         built
     }
-}
-
-/// The fewest transition frames whose quintics keep every joint within the speed and
-/// acceleration allowances.
-fn auto_length(
-    robot: &Robot,
-    q_end: &[(f64, f64)],
-    q_start: &[(f64, f64)],
-    fps: Fps,
-    options: &StitchOptions,
-) -> usize {
-    let dt = fps.frame_time_secs();
-    let min_frames = (options.min_transition_secs * fps.get()).ceil() as usize;
-    let max_frames = (options.max_transition_secs * fps.get()).ceil() as usize;
-    (min_frames..=max_frames)
-        .find(|&frames| {
-            let duration = (frames + 1) as f64 * dt;
-            robot.joints().iter().enumerate().all(|(j, joint)| {
-                let curve = Quintic::new((q_end[j].0, q_end[j].1, 0.0), (q_start[j].0, q_start[j].1, 0.0), duration);
-                let (v, a) = curve.peaks(PEAK_SAMPLES);
-                v <= options.velocity_limit_fraction * joint.velocity_limit_rad_per_sec
-                    && a <= options.max_joint_acceleration_rad_per_sec2
-            })
-        })
-        .unwrap_or(max_frames)
 }
 
 /// How far apart the transition's ends and the clips it joins are.
@@ -505,6 +548,8 @@ fn seam_report(
         max_speed_to_limit: ratio,
         max_joint_acc_rad_per_sec2: acc,
         limits_respected: respected,
+        beyond_soft_limits_interpolated_rad: 0.0,
+        beyond_soft_limits_rad: 0.0,
         self_collision_frames_interpolated: 0,
         self_collision_depth_interpolated_m: 0.0,
         self_collision_frames: 0,

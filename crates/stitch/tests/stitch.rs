@@ -7,7 +7,7 @@ use understudy_formats::bvh::{BvhOptions, read_bvh};
 use understudy_motion::{Fps, Quat, RobotMotion, Vec3};
 use understudy_retarget::{RetargetMap, detect_preset, retarget};
 use understudy_robot::{Kinematics, Robot};
-use understudy_stitch::{Clip, SegmentKind, StitchOptions, TransitionLength, mirror, stitch, trim};
+use understudy_stitch::{Clip, Quintic, SegmentKind, StitchOptions, TransitionLength, mirror, stitch, trim};
 
 fn g1() -> Robot {
     Robot::from_name("g1").unwrap()
@@ -208,4 +208,69 @@ fn a_transition_that_would_pass_a_hand_through_the_pelvis_is_bent_clear_of_it() 
     // The clips' own frames are untouched; only the transition moved.
     assert_eq!(&sequence.motion.joint_pos()[..getup.joint_pos().len()], getup.joint_pos());
     assert_eq!(&sequence.motion.joint_pos()[next * getup.joint_count()..], boxing.joint_pos());
+}
+
+#[test]
+fn a_wrist_that_opens_the_next_clip_fast_does_not_swing_through_its_range() {
+    // Three seconds of boxing, then the lie-and-stand clip, which opens mid-motion: its right
+    // wrist starts at 5.5 rad/s, close to its soft limit. One quintic per joint with these ends
+    // carries that speed over the transition: over 2.6 s it swings a joint by radians.
+    let robot = g1();
+    let fps = Fps::new(50.0).unwrap();
+    let boxing = trim("boxing", &retargeted(&robot, "xsens/251021_04_boxing_120Hz_cm_3DsMax.bvh"), 0.0, 3.0)
+        .unwrap()
+        .resample(fps)
+        .smoothed(0.04);
+    let getup = retargeted(&robot, "lafan1/CLIP_fallAndGetUp1_subject1_680_800.bvh").resample(fps).smoothed(0.04);
+    let clips = [Clip { name: "boxing".into(), motion: boxing.clone() }, Clip { name: "getup".into(), motion: getup }];
+    let n = robot.joints().len();
+    let dt = fps.frame_time_secs();
+    let fraction = robot.config().actuation.soft_limit_fraction;
+    for transition in [TransitionLength::Auto, TransitionLength::Secs(2.6)] {
+        let options = StitchOptions { transition, ..StitchOptions::default() };
+        let (sequence, seams) = stitch(&robot, &clips, &options).unwrap();
+        let seam = &seams[0];
+        assert!(seam.limits_respected && seam.self_collision_frames == 0, "{seam:?}");
+        assert!(seam.beyond_soft_limits_interpolated_rad > 0.05, "{seam:?}");
+        assert_eq!(seam.beyond_soft_limits_rad, 0.0, "{seam:?}");
+        let motion = &sequence.motion;
+        let segment = sequence.segments.iter().find(|s| s.kind == SegmentKind::Transition).unwrap();
+        let (last, next) = (segment.start_frame - 1, segment.end_frame);
+        let duration = (next - last) as f64 * dt;
+        let q = |t: usize, j: usize| motion.joint_pos_at(t)[j];
+        let mut quintic_swing = 0.0_f64;
+        for (j, joint) in robot.joints().iter().enumerate() {
+            let (low, high) = (q(last, j).min(q(next, j)), q(last, j).max(q(next, j)));
+            let [soft_low, soft_high] = joint.soft_range(fraction);
+            for t in last + 1..next {
+                // Within the soft limits, no further past the ends than a quick stop allows,
+                // and with the automatic length, accelerations (second differences, as the seam
+                // report takes them) within a tenth of the allowance: the curves keep to it, and
+                // bending the wrist clear of the body adds a little where no length keeps the
+                // bent transition within it.
+                let at = q(t, j);
+                assert!((soft_low - 1e-9..=soft_high + 1e-9).contains(&at), "{} at frame {t}: {at}", joint.name);
+                let swing = (at - high).max(low - at);
+                assert!(swing <= 0.7, "{transition:?}: {} swings {swing} rad past its ends at frame {t}", joint.name);
+                let acc = (q(t + 1, j) - 2.0 * at + q(t - 1, j)) / (dt * dt);
+                if transition == TransitionLength::Auto {
+                    let allowed = 1.1 * options.max_joint_acceleration_rad_per_sec2;
+                    assert!(acc.abs() <= allowed, "{}: {acc} rad/s²", joint.name);
+                }
+            }
+            // The single quintic through the same ends, speeds from the same three-frame slopes.
+            let v_end = (q(last, j) - q(last - 2, j)) / (2.0 * dt);
+            let v_start = (q(next + 2, j) - q(next, j)) / (2.0 * dt);
+            let quintic = Quintic::new((q(last, j), v_end, 0.0), (q(next, j), v_start, 0.0), duration);
+            for k in 1..100 {
+                let p = quintic.position(duration * k as f64 / 100.0);
+                quintic_swing = quintic_swing.max((p - high).max(low - p));
+            }
+        }
+        if transition != TransitionLength::Auto {
+            assert!(quintic_swing > 1.5, "{quintic_swing}");
+        }
+        // The clips' own frames are untouched.
+        assert_eq!(&motion.joint_pos()[..(last + 1) * n], boxing.joint_pos());
+    }
 }
