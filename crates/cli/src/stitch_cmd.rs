@@ -99,30 +99,6 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
     Ok(Stitched { sequence, seams, sidecar, sidecar_json: text })
 }
 
-/// The seam's self-collision column: what clearing the transition found and left.
-fn self_collision(seam: &SeamReport) -> String {
-    let mm = |m: f64| format!("{:.0} mm", 1000.0 * m);
-    match (seam.self_collision_frames_interpolated, seam.self_collision_frames) {
-        (0, 0) => "none".to_owned(),
-        (before, 0) => format!("cleared ({before} frames, up to {})", mm(seam.self_collision_depth_interpolated_m)),
-        (_, after) => format!("LEFT in {after} frames, up to {}", mm(seam.self_collision_depth_m)),
-    }
-}
-
-/// The seam's limits column: the hard ranges and velocity limits, and what pulling the transition
-/// within the soft limits took back.
-fn limits(seam: &SeamReport) -> String {
-    if !seam.limits_respected {
-        "VIOLATED".to_owned()
-    } else if seam.beyond_soft_limits_rad > 1e-6 {
-        format!("{:.2} rad past soft", seam.beyond_soft_limits_rad)
-    } else if seam.beyond_soft_limits_interpolated_rad > 1e-6 {
-        format!("pulled in {:.2} rad", seam.beyond_soft_limits_interpolated_rad)
-    } else {
-        "kept".to_owned()
-    }
-}
-
 pub fn run(args: StitchArgs<'_>) -> Outcome {
     let Stitched { sequence, seams, sidecar, sidecar_json } = stitch_files(&args)?;
     if args.json {
@@ -149,8 +125,8 @@ pub fn run(args: StitchArgs<'_>) -> Outcome {
             seam.heading_gap_deg,
             seam.max_speed_to_limit,
             seam.max_joint_acc_rad_per_sec2,
-            limits(seam),
-            self_collision(seam)
+            seam.limits_summary(),
+            seam.self_collision_summary()
         );
     }
     Ok(())

@@ -12,6 +12,12 @@ th{background:#f4f4f4}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .kept{color:#1f6f2f;font-weight:600}.rejected{color:#b3261e;font-weight:600}.meta{color:#555}
 figure{margin:1em 0}figure svg{max-width:100%;height:auto;border:1px solid #eee}code{background:#f4f4f4;padding:0 0.2em}";
 
+/// `words` (or `fallback` where a report predates them), escaped, and marked as a flaw when `flaw`.
+fn flagged(words: &str, fallback: &str, flaw: bool) -> String {
+    let text = escape(if words.is_empty() { fallback } else { words });
+    if flaw { format!("<span class=\"rejected\">{text}</span>") } else { text }
+}
+
 fn escape(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
@@ -169,15 +175,12 @@ fn task_section(out: &mut String, task: &TaskReport) -> Result<(), FigureError> 
                     escape(&s.to),
                     s.transition_secs,
                     s.max_speed_to_limit,
-                    if s.limits_respected { "kept" } else { "<span class=\"rejected\">violated</span>" },
-                    match (s.self_collision_frames_interpolated, s.self_collision_frames) {
-                        (0, 0) => "none".to_owned(),
-                        (before, 0) => format!("cleared ({before} frames)"),
-                        (_, left) => format!(
-                            "<span class=\"rejected\">{left} frames, up to {:.0} mm</span>",
-                            1000.0 * s.self_collision_depth_m
-                        ),
-                    }
+                    flagged(&s.limits, if s.limits_respected { "kept" } else { "violated" }, !s.limits_respected),
+                    flagged(
+                        &s.self_collision,
+                        if s.self_collision_frames == 0 { "none" } else { "left" },
+                        s.self_collision_frames > 0
+                    ),
                 );
             }
             out.push_str("</table>\n");

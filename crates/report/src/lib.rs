@@ -110,6 +110,12 @@ pub struct SeamRow {
     pub self_collision_frames: usize,
     #[serde(default)]
     pub self_collision_depth_m: f64,
+    /// The stitcher's words for the limits and the self-collisions (`SeamReport`'s summaries);
+    /// empty in reports written before they were kept.
+    #[serde(default)]
+    pub limits: String,
+    #[serde(default)]
+    pub self_collision: String,
 }
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

@@ -108,6 +108,34 @@ pub struct SeamReport {
     pub self_collision_depth_m: f64,
 }
 
+impl SeamReport {
+    /// The transition's limits in words: `kept`; `pulled in 0.19 rad` (a joint would have run that
+    /// far past its soft limit); `0.05 rad past soft` (a clip's own end frame lies beyond it); or
+    /// `violated` (a hard range or velocity limit).
+    pub fn limits_summary(&self) -> String {
+        if !self.limits_respected {
+            "violated".to_owned()
+        } else if self.beyond_soft_limits_rad > 1e-6 {
+            format!("{:.2} rad past soft", self.beyond_soft_limits_rad)
+        } else if self.beyond_soft_limits_interpolated_rad > 1e-6 {
+            format!("pulled in {:.2} rad", self.beyond_soft_limits_interpolated_rad)
+        } else {
+            "kept".to_owned()
+        }
+    }
+
+    /// The transition's self-collisions in words: `none`, `cleared (30 frames, up to 83 mm)`, or
+    /// `left in 2 frames, up to 6 mm`.
+    pub fn self_collision_summary(&self) -> String {
+        let mm = |m: f64| format!("{:.0} mm", 1000.0 * m);
+        match (self.self_collision_frames_interpolated, self.self_collision_frames) {
+            (0, 0) => "none".to_owned(),
+            (before, 0) => format!("cleared ({before} frames, up to {})", mm(self.self_collision_depth_interpolated_m)),
+            (_, after) => format!("left in {after} frames, up to {}", mm(self.self_collision_depth_m)),
+        }
+    }
+}
+
 /// Heading: the yaw of the root's forward (x) axis.
 fn heading(q: &Quat) -> f64 {
     let forward = q * Vec3::x();

@@ -190,6 +190,12 @@ fn a_transition_that_would_pass_a_hand_through_the_pelvis_is_bent_clear_of_it() 
     let seam = &seams[0];
     assert!(seam.self_collision_frames_interpolated > 0, "{seam:?}");
     assert_eq!(seam.self_collision_frames, 0, "{seam:?}");
+    let cleared = format!(
+        "cleared ({} frames, up to {:.0} mm)",
+        seam.self_collision_frames_interpolated,
+        1000.0 * seam.self_collision_depth_interpolated_m
+    );
+    assert_eq!(seam.self_collision_summary(), cleared);
     assert!(seam.limits_respected && seam.max_speed_to_limit <= 0.5, "{seam:?}");
     assert!(seam.root_acceleration_at_seam_m_per_sec2 < 20.0, "{seam:?}");
     // Measured independently, frame by frame: nothing deeper than at the clips' ends, 2 mm given.
@@ -233,6 +239,8 @@ fn a_wrist_that_opens_the_next_clip_fast_does_not_swing_through_its_range() {
         assert!(seam.limits_respected && seam.self_collision_frames == 0, "{seam:?}");
         assert!(seam.beyond_soft_limits_interpolated_rad > 0.05, "{seam:?}");
         assert_eq!(seam.beyond_soft_limits_rad, 0.0, "{seam:?}");
+        let pulled = format!("pulled in {:.2} rad", seam.beyond_soft_limits_interpolated_rad);
+        assert_eq!(seam.limits_summary(), pulled);
         let motion = &sequence.motion;
         let segment = sequence.segments.iter().find(|s| s.kind == SegmentKind::Transition).unwrap();
         let (last, next) = (segment.start_frame - 1, segment.end_frame);

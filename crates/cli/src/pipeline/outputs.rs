@@ -108,6 +108,8 @@ pub fn stitch_sequence(
                 self_collision_frames_interpolated: s.self_collision_frames_interpolated,
                 self_collision_frames: s.self_collision_frames,
                 self_collision_depth_m: s.self_collision_depth_m,
+                limits: s.limits_summary(),
+                self_collision: s.self_collision_summary(),
             })
             .collect(),
     })
