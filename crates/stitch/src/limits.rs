@@ -66,3 +66,46 @@ pub(crate) fn pull_within_soft_limits(robot: &Robot, joint_pos: &mut [f64], ends
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quintic::SeamCurve;
+
+    fn g1() -> &'static Robot {
+        static ROBOT: std::sync::OnceLock<Robot> = std::sync::OnceLock::new();
+        ROBOT.get_or_init(|| Robot::from_name("g1").unwrap())
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn pulled_transitions_keep_to_the_soft_ranges_and_leave_joints_within_them_alone(
+            seed in proptest::collection::vec((-1.0..1.0_f64, -1.0..1.0_f64, -8.0..8.0_f64, -8.0..8.0_f64), 29),
+            frames in 5usize..120,
+        ) {
+            let robot = g1();
+            let n = robot.joints().len();
+            let ranges = soft_ranges(robot);
+            let dt = 0.02;
+            let duration = (frames + 1) as f64 * dt;
+            // Ends anywhere within each soft range, left with any speed.
+            let at = |j: usize, x: f64| ranges[j][0] + 0.5 * (x + 1.0) * (ranges[j][1] - ranges[j][0]);
+            let curves: Vec<SeamCurve> = seed
+                .iter()
+                .enumerate()
+                .map(|(j, &(a, b, va, vb))| SeamCurve::new((at(j, a), va), (at(j, b), vb), duration, 40.0))
+                .collect();
+            let ends: [Vec<f64>; 2] = [curves.iter().map(|c| c.position(0.0)).collect(), curves.iter().map(|c| c.position(duration)).collect()];
+            let plain: Vec<f64> = (1..=frames).flat_map(|k| curves.iter().map(move |c| c.position(k as f64 * dt))).collect();
+            let mut pulled = plain.clone();
+            pull_within_soft_limits(robot, &mut pulled, [&ends[0], &ends[1]], dt);
+            proptest::prop_assert!(beyond_soft_limits(robot, &pulled) <= 1e-12);
+            for j in 0..n {
+                let inside = plain.chunks(n).all(|frame| excess(frame[j], ranges[j]) == 0.0);
+                if inside {
+                    proptest::prop_assert!(pulled.chunks(n).zip(plain.chunks(n)).all(|(a, b)| a[j] == b[j]));
+                }
+            }
+        }
+    }
+}

@@ -257,4 +257,28 @@ mod tests {
             assert!((toward.position(t) - quintic.position(t)).abs() < 1e-12);
         }
     }
+
+    proptest::proptest! {
+        #[test]
+        fn a_seam_curve_meets_its_ends_and_swings_no_further_than_an_allowed_quintic(
+            p0 in -2.0..2.0_f64, v0 in -8.0..8.0_f64, p1 in -2.0..2.0_f64, v1 in -8.0..8.0_f64,
+            duration in 0.05..3.0_f64, allowance in 10.0..200.0_f64,
+        ) {
+            let c = SeamCurve::new((p0, v0), (p1, v1), duration, allowance);
+            for ((p, v, a), (q, w)) in [(c.at(0.0), (p0, v0)), (c.at(duration), (p1, v1))] {
+                proptest::prop_assert!((p - q).abs() < 1e-9 && (v - w).abs() < 1e-9 && a.abs() < 1e-6, "{:?}", c);
+            }
+            let quintic = SeamCurve::new((p0, v0), (p1, v1), duration, allowance);
+            let plain = SeamCurve { start_fade_secs: duration, end_fade_secs: duration, ..quintic };
+            let (plain_swing, plain_acc) = plain.swing_and_acceleration();
+            let (swing, acc) = c.swing_and_acceleration();
+            if plain_acc <= allowance {
+                proptest::prop_assert!(swing <= plain_swing + 1e-9 && acc <= allowance);
+            }
+            // The whole-transition fades are the quintic itself.
+            let q = Quintic::new((p0, v0, 0.0), (p1, v1, 0.0), duration);
+            let t = 0.37 * duration;
+            proptest::prop_assert!((plain.position(t) - q.position(t)).abs() < 1e-9 * (1.0 + q.position(t).abs()));
+        }
+    }
 }
