@@ -34,6 +34,10 @@ pub struct ExtractArgs {
     /// Field of view of the camera along the image's long side, degrees (sets the root's depth).
     #[arg(long, default_value_t = 60.0)]
     fov_deg: f64,
+    /// Long side of the working frames ffmpeg delivers, pixels (larger videos are scaled down
+    /// before tracking; smaller ones are kept as they are).
+    #[arg(long, default_value_t = ExtractOptions::default().max_side)]
+    max_side: u32,
     /// ONNX Runtime threads (default: one per core but one, which decodes).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -64,7 +68,7 @@ fn writer_for(output: &Path) -> Result<Writer, Failure> {
     }
 }
 
-pub fn options(fps: f64, fov_deg: f64) -> Result<ExtractOptions, Failure> {
+pub fn options(fps: f64, fov_deg: f64, max_side: u32) -> Result<ExtractOptions, Failure> {
     if !(fps.is_finite() && fps > 0.0 && fps <= 240.0) {
         return Err(Failure::new(format!("--fps {fps} is not a frame rate"), "give 1 to 240, e.g. --fps 30"));
     }
@@ -74,14 +78,20 @@ pub fn options(fps: f64, fov_deg: f64) -> Result<ExtractOptions, Failure> {
             "phones film at 60 to 80",
         ));
     }
-    let mut options = ExtractOptions { fps, ..ExtractOptions::default() };
+    if !(64..=8192).contains(&max_side) {
+        return Err(Failure::new(
+            format!("--max-side {max_side} is not a frame size"),
+            "give 64 to 8192 pixels, e.g. --max-side 1920",
+        ));
+    }
+    let mut options = ExtractOptions { fps, max_side, ..ExtractOptions::default() };
     options.fit.fov_deg = fov_deg;
     Ok(options)
 }
 
 pub fn run(args: &ExtractArgs) -> Outcome {
     let writer = writer_for(&args.output)?;
-    let options = options(args.fps, args.fov_deg)?;
+    let options = options(args.fps, args.fov_deg, args.max_side)?;
     let model_path = resolve_model(&args.model)?;
     let mut model = PoseModel::load(&model_path, args.threads)?;
     let bar = ProgressBar::new(0);
@@ -148,8 +158,8 @@ fn print_report(r: &PlausibilityReport, output: &Path, report: &Path, secs: f64)
     println!("  report: {}", report.display());
 }
 
-pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, json: bool) -> Outcome {
-    let options = options(fps, 60.0)?;
+pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, max_side: u32, json: bool) -> Outcome {
+    let options = options(fps, 60.0, max_side)?;
     let model_path = resolve_model(model)?;
     let b = understudy_vision::bench::run(video, &model_path, threads, &options)?;
     if json {

@@ -365,6 +365,9 @@ enum BenchCommand {
         threads: usize,
         #[arg(long, default_value_t = 30.0)]
         fps: f64,
+        /// Long side of the working frames ffmpeg delivers, pixels (as `extract --max-side`).
+        #[arg(long, default_value_t = understudy_vision::ExtractOptions::default().max_side)]
+        max_side: u32,
         #[arg(long)]
         json: bool,
     },
@@ -567,8 +570,8 @@ fn main() -> ExitCode {
             checkpoints,
         }),
         Command::Export { run, output } => export_cmd::run(&run, &output),
-        Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, json } } => {
-            extract_cmd::bench(&video, &model, threads, fps, json)
+        Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, max_side, json } } => {
+            extract_cmd::bench(&video, &model, threads, fps, max_side, json)
         }
         Command::Bench { command: BenchCommand::Learn { scene, iterations } } => bench_cmd::learn(&scene, iterations),
         Command::Bench {

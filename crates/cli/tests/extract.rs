@@ -77,6 +77,9 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
     assert!(!out.status.success() && stderr.contains("cannot load the pose model"), "{stderr}");
     let out = understudy(&["extract", s(&clip()), "-o", s(&dir.path().join("out.txt")), "--model", s(&model)]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot tell the output format"));
+    let out = understudy(&["extract", s(&clip()), "-o", s(&out_path), "--model", s(&model), "--max-side", "8"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--max-side 8 is not a frame size") && stderr.contains("hint:"));
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
     assert_eq!(left, vec![std::ffi::OsString::from("clip.mp4")], "nothing else is written");
 }

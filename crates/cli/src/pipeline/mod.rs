@@ -315,7 +315,12 @@ impl Extractor<'_> {
         let done = store.run("extract", &key, false, |dir| {
             say(task, &label, "…");
             let Some((model, ..)) = self.model.as_mut() else { unreachable!("identified above") };
-            extract_video(dir, video, model, crate::extract_cmd::options(x.fps, x.fov_deg)?)
+            extract_video(
+                dir,
+                video,
+                model,
+                crate::extract_cmd::options(x.fps, x.fov_deg, understudy_vision::ExtractOptions::default().max_side)?,
+            )
         })?;
         let r = done.result;
         let detail = match (&r.failure, &r.report) {
