@@ -206,6 +206,13 @@ impl Robot {
         &self.joints
     }
 
+    /// Every joint's soft range (the tracking reward's limits: `[actuation] soft_limit_fraction`
+    /// of its range), in joint order.
+    pub fn soft_ranges(&self) -> Vec<[f64; 2]> {
+        let fraction = self.config().actuation.soft_limit_fraction;
+        self.joints.iter().map(|joint| joint.soft_range(fraction)).collect()
+    }
+
     pub fn joint_names(&self) -> &Arc<[String]> {
         &self.joint_names
     }

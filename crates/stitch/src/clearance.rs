@@ -76,8 +76,7 @@ impl<'r> Clearer<'r> {
                 }
             })
             .collect();
-        let fraction = robot.config().actuation.soft_limit_fraction;
-        let soft = robot.joints().iter().map(|joint| joint.soft_range(fraction)).collect();
+        let soft = robot.soft_ranges();
         let nv = robot.nv();
         let mut clearer = Self {
             robot,

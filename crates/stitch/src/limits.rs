@@ -20,16 +20,11 @@ const TOLERANCE_RAD: f64 = 1e-9;
 /// The furthest `joint_pos` (`n` joints a frame) goes past the robot's soft limits, radians.
 pub(crate) fn beyond_soft_limits(robot: &Robot, joint_pos: &[f64]) -> f64 {
     let n = robot.joints().len();
-    let ranges = soft_ranges(robot);
+    let ranges = robot.soft_ranges();
     joint_pos
         .chunks(n)
         .flat_map(|frame| frame.iter().zip(&ranges).map(|(&q, &range)| excess(q, range)))
         .fold(0.0, f64::max)
-}
-
-fn soft_ranges(robot: &Robot) -> Vec<[f64; 2]> {
-    let fraction = robot.config().actuation.soft_limit_fraction;
-    robot.joints().iter().map(|joint| joint.soft_range(fraction)).collect()
 }
 
 /// How far `q` lies outside `[low, high]` (0 inside).
@@ -44,7 +39,7 @@ pub(crate) fn pull_within_soft_limits(robot: &Robot, joint_pos: &mut [f64], ends
     let n = robot.joints().len();
     let frames = joint_pos.len() / n;
     let duration = (frames + 1) as f64 * dt;
-    for (j, [low, high]) in soft_ranges(robot).into_iter().enumerate() {
+    for (j, [low, high]) in robot.soft_ranges().into_iter().enumerate() {
         let range = [low.min(ends[0][j]).min(ends[1][j]), high.max(ends[0][j]).max(ends[1][j])];
         for _ in 0..MAX_ROUNDS {
             let Some((peak, over)) = (0..frames)
@@ -85,7 +80,7 @@ mod tests {
         ) {
             let robot = g1();
             let n = robot.joints().len();
-            let ranges = soft_ranges(robot);
+            let ranges = robot.soft_ranges();
             let dt = 0.02;
             let duration = (frames + 1) as f64 * dt;
             // Ends anywhere within each soft range, left with any speed.

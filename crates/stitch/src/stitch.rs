@@ -403,7 +403,8 @@ impl SeamEnds<'_> {
         let speed_allowed = options.velocity_limit_fraction.max(seam_speed * (1.0 + SEAM_SPEED_TOLERANCE));
         (min_frames..=max_frames)
             .find(|&frames| {
-                let (joint_pos, _) = self.joint_frames(robot, frames, dt, options);
+                let mut joint_pos = self.curve_frames(robot, frames, dt, options);
+                self.keep_within_limits(robot, &mut joint_pos, dt);
                 let (speed, acc) = self.peaks(robot, &joint_pos, dt);
                 speed <= speed_allowed && acc <= options.max_joint_acceleration_rad_per_sec2
             })
@@ -431,34 +432,33 @@ impl SeamEnds<'_> {
         (speed, acc)
     }
 
-    /// The joints of a transition of `length_frames` frames lasting `duration` s: a [`SeamCurve`]
-    /// per joint, pulled within the soft limits; with how far the curves went past them first.
-    fn joint_frames(&self, robot: &Robot, length_frames: usize, dt: f64, options: &StitchOptions) -> (Vec<f64>, f64) {
-        let joints = robot.joints();
+    /// The joints of a transition of `length_frames` frames as the curves give them: a
+    /// [`SeamCurve`] per joint.
+    fn curve_frames(&self, robot: &Robot, length_frames: usize, dt: f64, options: &StitchOptions) -> Vec<f64> {
         let duration = (length_frames + 1) as f64 * dt;
-        let curves: Vec<SeamCurve> = (0..joints.len())
+        let curves: Vec<SeamCurve> = (0..robot.joints().len())
             .map(|j| {
                 SeamCurve::new(self.q_end[j], self.q_start[j], duration, options.max_joint_acceleration_rad_per_sec2)
             })
             .collect();
-        let mut joint_pos: Vec<f64> =
-            (1..=length_frames).flat_map(|k| curves.iter().map(move |c| c.position(k as f64 * dt))).collect();
-        // A joint that leaves a clip fast can swing past its range: pulled back within the soft
-        // limits, and the hard ranges hold whatever the clips' ends are.
-        let beyond = beyond_soft_limits(robot, &joint_pos);
-        pull_within_soft_limits(robot, &mut joint_pos, [self.last_joints, &self.next.joint_pos()[..joints.len()]], dt);
+        (1..=length_frames).flat_map(|k| curves.iter().map(move |c| c.position(k as f64 * dt))).collect()
+    }
+
+    /// A joint that leaves a clip fast can swing past its range: pulled back within the soft
+    /// limits, and the hard ranges hold whatever the clips' ends are.
+    fn keep_within_limits(&self, robot: &Robot, joint_pos: &mut [f64], dt: f64) {
+        let joints = robot.joints();
+        pull_within_soft_limits(robot, joint_pos, [self.last_joints, &self.next.joint_pos()[..joints.len()]], dt);
         for frame in joint_pos.chunks_mut(joints.len()) {
             for (q, joint) in frame.iter_mut().zip(joints) {
                 *q = q.clamp(joint.range_rad[0], joint.range_rad[1]);
             }
         }
-        (joint_pos, beyond)
     }
 
-    /// The transition of `length_frames` frames: a [`SeamCurve`] in every joint, quintics in the root
-    /// position,
-    /// the root orientation slerped along the same profile, its self-collisions measured and
-    /// (with `clear`) bent clear of.
+    /// The transition of `length_frames` frames: a [`SeamCurve`] in every joint kept within the
+    /// limits, quintics in the root position, the root orientation slerped along the same profile,
+    /// its self-collisions measured and (with `options.clear_self_collisions`) bent clear of.
     fn transition(&self, robot: &Robot, length_frames: usize, dt: f64, options: &StitchOptions) -> Transition {
         let joints = robot.joints();
         let duration = (length_frames + 1) as f64 * dt;
@@ -482,7 +482,7 @@ impl SeamEnds<'_> {
         let mut built = Transition {
             root_pos: Vec::with_capacity(length_frames),
             root_quat: Vec::with_capacity(length_frames),
-            joint_pos: Vec::with_capacity(length_frames * joints.len()),
+            joint_pos: Vec::new(),
             root_curves,
             duration,
             place,
@@ -496,8 +496,9 @@ impl SeamEnds<'_> {
             let s = blend.position(t);
             built.root_quat.push(self.last_root_quat.try_slerp(&next_first_quat, s, 1e-12).unwrap_or(next_first_quat));
         }
-        (built.joint_pos, built.beyond_soft_limits_interpolated_rad) =
-            self.joint_frames(robot, length_frames, dt, options);
+        built.joint_pos = self.curve_frames(robot, length_frames, dt, options);
+        built.beyond_soft_limits_interpolated_rad = beyond_soft_limits(robot, &built.joint_pos);
+        self.keep_within_limits(robot, &mut built.joint_pos, dt);
         let next_joints = &self.next.joint_pos()[..joints.len()];
         built.plain_peaks = built.peaks(robot, self, dt);
         if length_frames > 0 {

@@ -54,7 +54,6 @@ impl TaskSpec {
             .iter()
             .map(|name| body(name))
             .collect::<Result<_, _>>()?;
-        let fraction = robot.config().actuation.soft_limit_fraction;
         let joints = robot.joints();
         Ok(Self {
             body_count: robot.body_names().len(),
@@ -65,7 +64,7 @@ impl TaskSpec {
             tracked,
             root_frame: config.root_frame,
             joint_range: joints.iter().map(|j| j.range_rad).collect(),
-            soft_joint_range: joints.iter().map(|j| j.soft_range(fraction)).collect(),
+            soft_joint_range: robot.soft_ranges(),
             default_joint_pos: robot.default_joint_pos(),
             action_scale: joints.iter().map(|j| j.action_scale).collect(),
             control_dt: robot.config().sim.timestep_secs * config.decimation as f64,
