@@ -113,18 +113,19 @@ pub fn run(args: StitchArgs<'_>) -> Outcome {
         sidecar.display()
     );
     println!(
-        "  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8}  {:<18}  self-collision",
-        "seam", "secs", "gap m", "heading°", "v/v_max", "acc", "limits"
+        "  {:<28} {:>8} {:>9} {:>9} {:>10} {:>8} {:>9}  {:<18}  self-collision",
+        "seam", "secs", "gap m", "heading°", "v/v_max", "acc", "clips acc", "limits"
     );
     for seam in &seams {
         println!(
-            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1}  {:<18}  {}",
+            "  {:<28} {:>8.2} {:>9.1e} {:>9.1e} {:>10.2} {:>8.1} {:>9.1}  {:<18}  {}",
             format!("{} → {}", seam.from, seam.to),
             seam.transition_secs,
             seam.root_position_gap_m,
             seam.heading_gap_deg,
             seam.max_speed_to_limit,
             seam.max_joint_acc_rad_per_sec2,
+            seam.clip_ends_joint_acc_rad_per_sec2,
             seam.limits_summary(),
             seam.self_collision_summary()
         );

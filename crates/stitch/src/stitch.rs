@@ -88,10 +88,19 @@ pub struct SeamReport {
     /// Largest root acceleration where the transition meets the clips, from second differences,
     /// m/s² (a raw concatenation shows the jump divided by dt² here).
     pub root_acceleration_at_seam_m_per_sec2: f64,
+    /// Largest joint speed in the transition (from the previous clip's last frame to the next
+    /// clip's first, by first differences), rad/s.
     pub max_joint_speed_rad_per_sec: f64,
     /// Largest joint speed over its velocity limit, in the transition.
     pub max_speed_to_limit: f64,
+    /// Largest joint acceleration on the transition's frames (second differences centred on
+    /// them, so one reaching into the clips' end frames), rad/s²: what the stitcher keeps within
+    /// `StitchOptions::max_joint_acceleration_rad_per_sec2`, measured as its length search does.
     pub max_joint_acc_rad_per_sec2: f64,
+    /// Largest joint acceleration centred on the clips' own end frames at the seam (the previous
+    /// clip's last, the next clip's first), rad/s². The clips are left as they are, so a clip that
+    /// opens or ends with a fast swing shows it here rather than in the transition's figure.
+    pub clip_ends_joint_acc_rad_per_sec2: f64,
     /// No joint leaves its range or exceeds its velocity limit in the transition.
     pub limits_respected: bool,
     /// The furthest a transition joint went past its soft limit (the tracking reward's), radians,
@@ -420,16 +429,8 @@ impl SeamEnds<'_> {
             .chain(joint_pos.chunks(n))
             .chain(std::iter::once(&self.next.joint_pos()[..n]))
             .collect();
-        let (mut speed, mut acc) = (0.0_f64, 0.0_f64);
-        for (j, joint) in robot.joints().iter().enumerate() {
-            for w in frames.windows(2) {
-                speed = speed.max((w[1][j] - w[0][j]).abs() / dt / joint.velocity_limit_rad_per_sec);
-            }
-            for w in frames.windows(3) {
-                acc = acc.max((w[2][j] - 2.0 * w[1][j] + w[0][j]).abs() / (dt * dt));
-            }
-        }
-        (speed, acc)
+        let peaks = JointPeaks::of(robot, &frames, dt);
+        (peaks.speed_to_limit, peaks.acceleration)
     }
 
     /// The joints of a transition of `length_frames` frames as the curves give them: a
@@ -526,6 +527,32 @@ struct SeamGaps {
     heading_deg: f64,
 }
 
+/// Joint speed and acceleration peaks of consecutive frames by finite differences: speeds between
+/// every two neighbours, accelerations centred on every frame but the first and last.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct JointPeaks {
+    speed: f64,
+    speed_to_limit: f64,
+    acceleration: f64,
+}
+
+impl JointPeaks {
+    fn of(robot: &Robot, frames: &[&[f64]], dt: f64) -> Self {
+        let mut peaks = Self::default();
+        for (j, joint) in robot.joints().iter().enumerate() {
+            for w in frames.windows(2) {
+                let v = (w[1][j] - w[0][j]).abs() / dt;
+                peaks.speed = peaks.speed.max(v);
+                peaks.speed_to_limit = peaks.speed_to_limit.max(v / joint.velocity_limit_rad_per_sec);
+            }
+            for w in frames.windows(3) {
+                peaks.acceleration = peaks.acceleration.max((w[2][j] - 2.0 * w[1][j] + w[0][j]).abs() / (dt * dt));
+            }
+        }
+        peaks
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn seam_report(
     robot: &Robot,
@@ -548,23 +575,22 @@ fn seam_report(
     for k in [last_of_previous, last_of_previous + 1, first_of_next.saturating_sub(1), first_of_next] {
         acceleration = acceleration.max(second_difference(k) / (dt * dt));
     }
-    let (mut speed, mut ratio, mut acc) = (0.0_f64, 0.0_f64, 0.0_f64);
-    let mut respected = true;
-    for t in last_of_previous + 1..=first_of_next {
-        for (j, joint) in robot.joints().iter().enumerate() {
-            let q = joint_pos[t * n + j];
-            let v = (q - joint_pos[(t - 1) * n + j]) / dt;
-            speed = speed.max(v.abs());
-            ratio = ratio.max(v.abs() / joint.velocity_limit_rad_per_sec);
-            if t + 1 < root_pos.len() {
-                let a = (joint_pos[(t + 1) * n + j] - 2.0 * q + joint_pos[(t - 1) * n + j]) / (dt * dt);
-                acc = acc.max(a.abs());
-            }
-            if !joint.within_range(q) || v.abs() > joint.velocity_limit_rad_per_sec {
-                respected = false;
-            }
-        }
-    }
+    let frame = |t: usize| &joint_pos[t * n..(t + 1) * n];
+    let transition: Vec<&[f64]> = (last_of_previous..=first_of_next).map(frame).collect();
+    let peaks = JointPeaks::of(robot, &transition, dt);
+    // The clips' own end frames with their neighbours on both sides, where they exist.
+    let frames = joint_pos.len() / n;
+    let clip_ends = [last_of_previous, first_of_next]
+        .into_iter()
+        .filter(|&t| t > 0 && t + 1 < frames)
+        .map(|t| JointPeaks::of(robot, &[frame(t - 1), frame(t), frame(t + 1)], dt).acceleration)
+        .fold(0.0, f64::max);
+    let respected = (last_of_previous + 1..=first_of_next).all(|t| {
+        robot.joints().iter().enumerate().all(|(j, joint)| {
+            let v = (frame(t)[j] - frame(t - 1)[j]) / dt;
+            joint.within_range(frame(t)[j]) && v.abs() <= joint.velocity_limit_rad_per_sec
+        })
+    });
     SeamReport {
         from: from.to_owned(),
         to: to.to_owned(),
@@ -573,9 +599,10 @@ fn seam_report(
         root_position_gap_m: gaps.root_position_m,
         heading_gap_deg: gaps.heading_deg,
         root_acceleration_at_seam_m_per_sec2: acceleration,
-        max_joint_speed_rad_per_sec: speed,
-        max_speed_to_limit: ratio,
-        max_joint_acc_rad_per_sec2: acc,
+        max_joint_speed_rad_per_sec: peaks.speed,
+        max_speed_to_limit: peaks.speed_to_limit,
+        max_joint_acc_rad_per_sec2: peaks.acceleration,
+        clip_ends_joint_acc_rad_per_sec2: clip_ends,
         limits_respected: respected,
         beyond_soft_limits_interpolated_rad: 0.0,
         beyond_soft_limits_rad: 0.0,

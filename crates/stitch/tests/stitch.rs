@@ -277,6 +277,12 @@ fn a_wrist_that_opens_the_next_clip_fast_does_not_swing_through_its_range() {
         }
         if transition != TransitionLength::Auto {
             assert!(quintic_swing > 1.5, "{quintic_swing}");
+        } else {
+            // The seam report measures the transition as the test above does, and keeps the
+            // lie-and-stand clip's own opening swing (its wrist's) apart from it.
+            let allowed = 1.1 * options.max_joint_acceleration_rad_per_sec2;
+            assert!(seam.max_joint_acc_rad_per_sec2 <= allowed, "{seam:?}");
+            assert!(seam.clip_ends_joint_acc_rad_per_sec2 > 2.0 * allowed, "{seam:?}");
         }
         // The clips' own frames are untouched.
         assert_eq!(&motion.joint_pos()[..(last + 1) * n], boxing.joint_pos());
