@@ -157,7 +157,7 @@ pub fn run(path: &Path, args: &ReadArgs, json: bool) -> Outcome {
         );
     }
     if let Some(p) = &report.plausibility {
-        print_plausibility(p);
+        print_plausibility(p, report.fps);
     }
     if let Some(d) = &report.dynamics {
         print_dynamics(d);
@@ -216,7 +216,9 @@ fn print_dynamics(d: &Dynamics) {
     }
 }
 
-fn print_plausibility(p: &understudy_retarget::Plausibility) {
+/// The retargeter's measures of a robot motion at `fps` (times given with the frames, so a clip
+/// read at another rate compares by time).
+fn print_plausibility(p: &understudy_retarget::Plausibility, fps: f64) {
     let j = &p.joints;
     println!(
         "  limits    margin {:.3} rad ({}), speed up to {:.2} of its limit (p99 {:.1} rad/s), p99 acceleration {:.0} rad/s²",
@@ -241,8 +243,14 @@ fn print_plausibility(p: &understudy_retarget::Plausibility) {
     pairs.sort_by_key(|c| std::cmp::Reverse(c.frames));
     for c in pairs.iter().take(SHOWN_SELF_COLLISIONS) {
         println!(
-            "  self      {} touches {} in {} frames from frame {} (up to {:.3} m deep)",
-            c.bodies[0], c.bodies[1], c.frames, c.first_frame, c.max_depth_m
+            "  self      {} touches {} in {} frames ({:.2} s) from frame {} ({:.2} s; up to {:.3} m deep)",
+            c.bodies[0],
+            c.bodies[1],
+            c.frames,
+            c.frames as f64 / fps,
+            c.first_frame,
+            c.first_frame as f64 / fps,
+            c.max_depth_m
         );
     }
     if pairs.len() > SHOWN_SELF_COLLISIONS {
