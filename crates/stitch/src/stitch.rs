@@ -585,12 +585,8 @@ fn seam_report(
         .filter(|&t| t > 0 && t + 1 < frames)
         .map(|t| JointPeaks::of(robot, &[frame(t - 1), frame(t), frame(t + 1)], dt).acceleration)
         .fold(0.0, f64::max);
-    let respected = (last_of_previous + 1..=first_of_next).all(|t| {
-        robot.joints().iter().enumerate().all(|(j, joint)| {
-            let v = (frame(t)[j] - frame(t - 1)[j]) / dt;
-            joint.within_range(frame(t)[j]) && v.abs() <= joint.velocity_limit_rad_per_sec
-        })
-    });
+    let respected = peaks.speed_to_limit <= 1.0
+        && transition[1..].iter().all(|q| robot.joints().iter().zip(*q).all(|(joint, &q)| joint.within_range(q)));
     SeamReport {
         from: from.to_owned(),
         to: to.to_owned(),
