@@ -44,12 +44,53 @@ pub fn check_smooth_secs(smooth_secs: Option<f64>) -> Result<(), Failure> {
     }
 }
 
+/// `--from` / `--until`: the part of the input to keep (seconds; either end open).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Window {
+    pub from: Option<f64>,
+    pub until: Option<f64>,
+}
+
+impl Window {
+    fn is_whole(self) -> bool {
+        self.from.is_none() && self.until.is_none()
+    }
+
+    /// The window's ends in a clip of `duration_secs`, checked against it.
+    fn bounds(self, input: &Path, duration_secs: f64) -> Result<Option<(f64, f64)>, Failure> {
+        if self.is_whole() {
+            return Ok(None);
+        }
+        let (from, until) = (self.from.unwrap_or(0.0), self.until.unwrap_or(duration_secs));
+        let frame_apart = until > from;
+        if !(from.is_finite() && until.is_finite() && from >= 0.0 && until <= duration_secs + 1e-9 && frame_apart) {
+            return Err(Failure::new(
+                format!(
+                    "{}: --from {from} --until {until} is not a part of the clip, which lasts 0 … {duration_secs:.3} s",
+                    input.display()
+                ),
+                "give seconds into the clip with --from before --until, both within its duration",
+            ));
+        }
+        Ok(Some((from, until)))
+    }
+}
+
+/// A window that `frames_between` still refuses (both ends round to one frame).
+fn window_failure(input: &Path, error: understudy_motion::MotionError) -> Failure {
+    Failure::new(
+        format!("{}: {error}", input.display()),
+        "give a window at least one frame long (--until after --from by 1/fps or more)",
+    )
+}
+
 pub fn run(
     input_path: &Path,
     output: &Path,
     to: Option<OutputFormat>,
     fps: Option<f64>,
     smooth_secs: Option<f64>,
+    window: Window,
     args: &ReadArgs,
 ) -> Outcome {
     check_smooth_secs(smooth_secs)?;
@@ -80,10 +121,15 @@ pub fn run(
             if let Some(secs) = smooth_secs {
                 motion = motion.smoothed(secs);
             }
+            let bounds = window.bounds(input_path, motion.duration_secs())?;
+            if let Some((from, until)) = bounds {
+                motion = motion.window(from, until).map_err(|e| window_failure(input_path, e))?;
+            }
             write_robot(output, format, &motion, robot)?;
             let smoothed = smooth_secs.map(|s| format!(", smoothed by a Gaussian of σ {s} s")).unwrap_or_default();
+            let part = bounds.map(|(from, until)| format!(", {from} … {until} s of the input")).unwrap_or_default();
             println!(
-                "wrote {} ({} frames at {} fps, {}{smoothed})",
+                "wrote {} ({} frames at {} fps, {}{smoothed}{part})",
                 output.display(),
                 motion.frames(),
                 motion.fps(),
@@ -99,10 +145,13 @@ pub fn run(
             ),
         )),
         (AnyMotion::Human(motion), _) => {
-            let motion = match target_fps {
+            let mut motion = match target_fps {
                 Some(f) if f != motion.fps() => motion.resample(f),
                 _ => motion.clone(),
             };
+            if let Some((from, until)) = window.bounds(input_path, motion.duration_secs())? {
+                motion = motion.window(from, until).map_err(|e| window_failure(input_path, e))?;
+            }
             match format {
                 OutputFormat::Bvh => bvh::write_bvh(output, &motion)?,
                 OutputFormat::Native => native::write_native_human(output, &motion)?,

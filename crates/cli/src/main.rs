@@ -97,6 +97,14 @@ enum Command {
         /// or floor could produce — `inspect` shows the difference).
         #[arg(long, value_name = "SECS")]
         smooth_secs: Option<f64>,
+        /// Keep only the part from this time on (seconds into the input; with `--until`, after
+        /// resampling and smoothing, so the cut frames keep their neighbours' smoothing).
+        #[arg(long, value_name = "SECS")]
+        from: Option<f64>,
+        /// Keep only the part up to this time (seconds into the input, the frame kept; `stitch`
+        /// calls it `--to`, which here names the format).
+        #[arg(long, value_name = "SECS")]
+        until: Option<f64>,
         #[command(flatten)]
         read: ReadArgs,
     },
@@ -474,8 +482,8 @@ fn main() -> ExitCode {
         Command::View { files, output, spacing, open, read } => {
             view_cmd::run(view_cmd::ViewArgs { files: &files, output: output.as_deref(), spacing, open, read: &read })
         }
-        Command::Convert { input, output, to, fps, smooth_secs, read } => {
-            convert::run(&input, &output, to, fps, smooth_secs, &read)
+        Command::Convert { input, output, to, fps, smooth_secs, from, until, read } => {
+            convert::run(&input, &output, to, fps, smooth_secs, convert::Window { from, until }, &read)
         }
         Command::Retarget { inputs, output, to, map, preset, blend_in, json, read } => {
             retarget_cmd::run(retarget_cmd::RetargetArgs {

@@ -118,6 +118,23 @@ fn inspect_says_what_a_get_up_asks_of_the_motors_and_the_floor() {
     };
     assert!(moved(&json, &smoothed) < 0.02, "the lowest root height moved by {} m", moved(&json, &smoothed));
 
+    // A part of the smoothed clip is the same frames as the whole clip's, cut out.
+    let (whole, part) = (dir.join("whole.csv"), dir.join("part.csv"));
+    ok(&["convert", s(&smooth), "-o", s(&whole)]);
+    let said = ok(&["convert", s(&smooth), "-o", s(&part), "--from", "1", "--until", "3.004"]);
+    assert!(said.contains("101 frames at 50 fps") && said.contains("1 … 3.004 s of the input"), "{said}");
+    let lines = |p: &Path| std::fs::read_to_string(p).unwrap().lines().map(str::to_owned).collect::<Vec<_>>();
+    assert_eq!(lines(&part), lines(&whole)[50..=150]);
+    let said = ok(&["convert", s(&bvh), "-o", s(&dir.join("part.bvh")), "--until", "1"]);
+    assert!(said.contains("wrote") && said.contains("(31 frames at 30 fps, 27 joints)"), "{said}");
+    for window in [["--from", "3", "--until", "2"], ["--from", "0", "--until", "99"]] {
+        let stderr =
+            fails(&["convert", s(&smooth), "-o", s(&dir.join("no.npz")), window[0], window[1], window[2], window[3]]);
+        assert!(
+            stderr.contains("is not a part of the clip, which lasts 0 … 4.000 s") && stderr.contains("hint:"),
+            "{stderr}"
+        );
+    }
     let stderr = fails(&["convert", s(&npz), "-o", s(&dir.join("no.npz")), "--smooth-secs=-1"]);
     assert!(stderr.contains("--smooth-secs -1 is not a duration") && stderr.contains("hint:"), "{stderr}");
     let stderr = fails(&["convert", s(&bvh), "-o", s(&dir.join("no.bvh")), "--smooth-secs", "0.04"]);

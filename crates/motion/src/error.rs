@@ -13,6 +13,8 @@ pub enum MotionError {
     ParentOrder { index: usize, name: String, parent: usize },
     #[error("joint name `{0}` appears twice")]
     DuplicateName(String),
+    #[error("{from_secs} … {to_secs} s is not a part of a clip that lasts 0 … {duration_secs:.3} s")]
+    BadWindow { from_secs: f64, to_secs: f64, duration_secs: f64 },
     #[error("{what} at frame {frame} is not finite")]
     NotFinite { what: &'static str, frame: usize },
 }

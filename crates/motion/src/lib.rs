@@ -26,6 +26,7 @@ mod robot;
 mod runs;
 mod skeleton;
 pub mod smooth;
+mod window;
 
 pub use differentiate::{angular_velocities, central_differences};
 pub use error::MotionError;
@@ -36,6 +37,7 @@ pub use resample::ResamplePlan;
 pub use robot::RobotMotion;
 pub use runs::true_runs;
 pub use skeleton::{Skeleton, SkeletonJoint};
+pub use window::frames_between;
 
 /// Positions are metres in the Z-up world frame.
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -155,23 +155,14 @@ fn wrap(angle: f64) -> f64 {
     (angle + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }
 
-/// The part of `motion` between `from_secs` and `to_secs` (inclusive frames).
+/// The part of `motion` between `from_secs` and `to_secs` (inclusive frames, [`RobotMotion::window`]).
 pub fn trim(name: &str, motion: &RobotMotion, from_secs: f64, to_secs: f64) -> Result<RobotMotion, StitchError> {
-    let duration = motion.duration_secs();
-    if !(0.0..=duration + 1e-9).contains(&from_secs) || to_secs > duration + 1e-9 || to_secs <= from_secs {
-        return Err(StitchError::BadTrim { name: name.to_owned(), from_secs, to_secs, duration_secs: duration });
-    }
-    let fps = motion.fps().get();
-    let first = (from_secs * fps).round() as usize;
-    let last = ((to_secs * fps).round() as usize).min(motion.frames() - 1);
-    let joints = motion.joint_count();
-    Ok(RobotMotion::new(
-        motion.fps(),
-        motion.joint_names().clone(),
-        motion.root_pos()[first..=last].to_vec(),
-        motion.root_quat()[first..=last].to_vec(),
-        motion.joint_pos()[first * joints..(last + 1) * joints].to_vec(),
-    )?)
+    motion.window(from_secs, to_secs).map_err(|e| match e {
+        understudy_motion::MotionError::BadWindow { duration_secs, .. } => {
+            StitchError::BadTrim { name: name.to_owned(), from_secs, to_secs, duration_secs }
+        }
+        other => other.into(),
+    })
 }
 
 /// Velocity at the end of a sampled series: the slope over its last three frames (a retargeted
