@@ -57,7 +57,9 @@ impl Plane<'_> {
     /// neighbour are known to be inside.
     #[inline]
     fn sample_inside(&self, x: f32, y: f32) -> f32 {
-        let (x0, y0) = (x as usize, y as usize);
+        // Through i32: one truncating conversion (a sample inside a frame is far below 2³¹),
+        // where a cast to usize costs several instructions for its unsigned range.
+        let (x0, y0) = (x as i32 as usize, y as i32 as usize);
         let (fx, fy) = (x - x0 as f32, y - y0 as f32);
         let i = y0 * self.width + x0;
         let d = &self.data[i..i + self.width + 2];
@@ -66,12 +68,46 @@ impl Plane<'_> {
         top + fy * (c + fx * (e - c) - top)
     }
 
+    /// [`Plane::sample_inside`] for [`BLOCK`] points at once, in two passes the compiler can
+    /// vectorize around the byte reads: the same operations in the same order, so the same bits.
+    #[inline]
+    fn sample_block_inside(&self, xs: &[f32; BLOCK], ys: &[f32; BLOCK]) -> [f32; BLOCK] {
+        // Whole pixels and fractions first (one vector pass), then the reads.
+        let (mut x0, mut y0, mut fx, mut fy) = ([0i32; BLOCK], [0i32; BLOCK], [0.0f32; BLOCK], [0.0f32; BLOCK]);
+        for k in 0..BLOCK {
+            let ((xi, xf), (yi, yf)) = (whole_and_fraction(xs[k]), whole_and_fraction(ys[k]));
+            (x0[k], y0[k], fx[k], fy[k]) = (xi, yi, xf, yf);
+        }
+        let [mut a, mut b, mut c, mut e] = [[0.0f32; BLOCK]; 4];
+        for k in 0..BLOCK {
+            let i = y0[k] as usize * self.width + x0[k] as usize;
+            let d = &self.data[i..i + self.width + 2];
+            (a[k], b[k], c[k], e[k]) =
+                (f32::from(d[0]), f32::from(d[1]), f32::from(d[self.width]), f32::from(d[self.width + 1]));
+        }
+        std::array::from_fn(|k| {
+            let top = a[k] + fx[k] * (b[k] - a[k]);
+            top + fy[k] * (c[k] + fx[k] * (e[k] - c[k]) - top)
+        })
+    }
+
+    /// Whether all four neighbours of `(x, y)` lie outside, so [`Plane::sample`] gives black
+    /// (its whole pixel `⌊x⌋` below −1 or at the width or beyond, or the same for `y`).
+    #[inline]
+    fn far_outside(&self, x: f32, y: f32) -> bool {
+        x < -1.0 || y < -1.0 || x >= self.width as f32 || y >= self.height as f32
+    }
+
     /// Bilinear value of channel `c` at `(x, y)` (pixel centres at integers).
     #[inline]
     fn sample(&self, x: f32, y: f32, c: usize) -> f32 {
-        let (x0, y0) = (x.floor(), y.floor());
+        let (x0, y0) = (floor(x), floor(y));
         let (fx, fy) = (x - x0, y - y0);
         let (x0, y0) = (x0 as isize, y0 as isize);
+        // All four neighbours outside: black, exactly as their mix would give it.
+        if x0 < -1 || y0 < -1 || x0 >= self.width as isize || y0 >= self.height as isize {
+            return self.black;
+        }
         let at = |xx: isize, yy: isize| -> f32 {
             if xx < 0 || yy < 0 || xx as usize >= self.width || yy as usize >= self.height {
                 self.black
@@ -83,6 +119,48 @@ impl Plane<'_> {
         let bottom = at(x0, y0 + 1) + fx * (at(x0 + 1, y0 + 1) - at(x0, y0 + 1));
         top + fy * (bottom - top)
     }
+}
+
+/// `v.floor()` without the library call that x86-64's baseline instructions need for it (no
+/// `roundss` before SSE4.1): the truncation, one down for negative fractions. Exact wherever an
+/// i32 holds the value; the library's elsewhere (NaN included).
+#[inline]
+fn floor(v: f32) -> f32 {
+    if v.abs() < 2_147_483_648.0 {
+        let t = v as i32 as f32;
+        // The sign keeps −0 as −0 (the truncation's zero is +0).
+        if t > v { t - 1.0 } else { t.copysign(v) }
+    } else {
+        v.floor()
+    }
+}
+
+/// `(v as i32, v - (v as i32) as f32)` for `0 ≤ v < 2²³`, in operations that vectorize (Rust's
+/// saturating `as i32` does not): adding 2²³ rounds `v` to the nearest whole number, which the
+/// float's low bits then hold; one less where that rounded up. Both results exact.
+#[inline]
+fn whole_and_fraction(v: f32) -> (i32, f32) {
+    const TWO_23: f32 = 8_388_608.0;
+    debug_assert!((0.0..TWO_23).contains(&v), "{v}");
+    let shifted = v + TWO_23;
+    let nearest = shifted - TWO_23;
+    let up = i32::from(nearest > v);
+    let whole = (shifted.to_bits() as i32 - TWO_23.to_bits() as i32) - up;
+    (whole, v - whole as f32)
+}
+
+/// Crop pixels sampled together on the fast path.
+const BLOCK: usize = 8;
+
+/// One pixel of limited-range BT.601 YUV as RGB in [0, 1].
+#[inline]
+fn yuv_to_rgb(luma: f32, u: f32, v: f32) -> [f32; 3] {
+    let (luma, u, v) = (1.164 * (luma - 16.0), u - 128.0, v - 128.0);
+    [
+        ((luma + 1.596 * v) * (1.0 / 255.0)).clamp(0.0, 1.0),
+        ((luma - 0.392 * u - 0.813 * v) * (1.0 / 255.0)).clamp(0.0, 1.0),
+        ((luma + 2.017 * u) * (1.0 / 255.0)).clamp(0.0, 1.0),
+    ]
 }
 
 /// The columns `t` in `0..side` (first, last) with `lo ≤ p + q·t < hi`, one column of margin
@@ -105,23 +183,106 @@ fn inside_span(p: f32, q: f32, lo: f32, hi: f32, side: usize) -> Option<(usize, 
 /// YUV frames are converted (BT.601, limited range) only where the crop samples them.
 pub fn crop_into(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]) {
     debug_assert_eq!(out.len(), side * side * 3);
-    let (w, h) = (frame.width as usize, frame.height as usize);
-    let (s, c) = roi.rotation.sin_cos();
-    let step = roi.size / side as f64;
-    // Image position of crop pixel (0, 0)'s centre and the steps along a crop row and column.
-    let origin = roi.to_image(0.5, 0.5, side as f64);
-    let (du, dv) = ([(c * step) as f32, (s * step) as f32], [(-s * step) as f32, (c * step) as f32]);
-    let start = |row: usize| {
-        (
-            (origin[0] + f64::from(dv[0]) * row as f64 - 0.5) as f32,
-            (origin[1] + f64::from(dv[1]) * row as f64 - 0.5) as f32,
-        )
+    let sampler = Sampler::new(frame, roi, side);
+    for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
+        sampler.row(row, line);
+    }
+}
+
+/// [`crop_into`] with the rows shared out over `parts` threads (the calling one among them). Every
+/// row is computed exactly as `crop_into` computes it, so the crop is the same to the bit; only the
+/// time differs. Extraction gives the crop the core that decodes, which waits most of the time.
+pub fn crop_into_parallel(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32], parts: usize) {
+    debug_assert_eq!(out.len(), side * side * 3);
+    if parts <= 1 {
+        return crop_into(frame, roi, side, out);
+    }
+    let sampler = Sampler::new(frame, roi, side);
+    let rows_per_part = side.div_ceil(parts);
+    let crop_part = |part: usize, lines: &mut [f32]| {
+        for (k, line) in lines.chunks_exact_mut(side * 3).enumerate() {
+            sampler.row(part * rows_per_part + k, line);
+        }
     };
-    match frame.format {
-        PixelFormat::Rgb24 => {
-            let plane = Plane { data: &frame.data, width: w, height: h, channels: 3, black: 0.0 };
-            for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
-                let (mut x, mut y) = start(row);
+    let mut chunks = out.chunks_mut(rows_per_part * side * 3).enumerate();
+    let first = chunks.next();
+    std::thread::scope(|scope| {
+        for (part, lines) in chunks {
+            scope.spawn(move || crop_part(part, lines));
+        }
+        if let Some((part, lines)) = first {
+            crop_part(part, lines);
+        }
+    });
+}
+
+/// What every row of one crop shares: the frame's planes and where the crop's rows lie in it.
+struct Sampler<'a> {
+    side: usize,
+    /// Image position of crop pixel (0, 0)'s centre and the steps along a crop row and column.
+    origin: [f64; 2],
+    du: [f32; 2],
+    dv: [f32; 2],
+    planes: Planes<'a>,
+}
+
+enum Planes<'a> {
+    Rgb(Plane<'a>),
+    /// Luma, the two chroma planes, and the box inside which a sample and its neighbours (chroma
+    /// included) need no bounds checks.
+    Yuv {
+        luma: Plane<'a>,
+        u: Plane<'a>,
+        v: Plane<'a>,
+        inside: [f32; 4],
+    },
+}
+
+impl<'a> Sampler<'a> {
+    fn new(frame: &'a Frame, roi: &Roi, side: usize) -> Self {
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        let (s, c) = roi.rotation.sin_cos();
+        let step = roi.size / side as f64;
+        let origin = roi.to_image(0.5, 0.5, side as f64);
+        let (du, dv) = ([(c * step) as f32, (s * step) as f32], [(-s * step) as f32, (c * step) as f32]);
+        let planes = match frame.format {
+            PixelFormat::Rgb24 => {
+                Planes::Rgb(Plane { data: &frame.data, width: w, height: h, channels: 3, black: 0.0 })
+            }
+            PixelFormat::Yuv420p => {
+                let (cw, ch) = (w.div_ceil(2), h.div_ceil(2));
+                let chroma = |k: usize| Plane {
+                    data: &frame.data[w * h + k * cw * ch..w * h + (k + 1) * cw * ch],
+                    width: cw,
+                    height: ch,
+                    channels: 1,
+                    black: 128.0,
+                };
+                Planes::Yuv {
+                    luma: Plane { data: &frame.data[..w * h], width: w, height: h, channels: 1, black: 16.0 },
+                    u: chroma(0),
+                    v: chroma(1),
+                    inside: [1.0, w as f32 - 3.0, 1.0, h as f32 - 3.0],
+                }
+            }
+        };
+        Self { side, origin, du, dv, planes }
+    }
+
+    /// Image position (minus half a pixel: pixel centres at integers) of crop row `row`'s first pixel.
+    fn start(&self, row: usize) -> (f32, f32) {
+        (
+            (self.origin[0] + f64::from(self.dv[0]) * row as f64 - 0.5) as f32,
+            (self.origin[1] + f64::from(self.dv[1]) * row as f64 - 0.5) as f32,
+        )
+    }
+
+    /// Fills `line` (`side × 3` values) with crop row `row`.
+    fn row(&self, row: usize, line: &mut [f32]) {
+        let (mut x, mut y) = self.start(row);
+        let du = self.du;
+        match &self.planes {
+            Planes::Rgb(plane) => {
                 for px in line.chunks_exact_mut(3) {
                     for (k, value) in px.iter_mut().enumerate() {
                         *value = plane.sample(x, y, k) * (1.0 / 255.0);
@@ -130,42 +291,57 @@ pub fn crop_into(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]) {
                     y += du[1];
                 }
             }
-        }
-        PixelFormat::Yuv420p => {
-            let (cw, ch) = (w.div_ceil(2), h.div_ceil(2));
-            let luma = Plane { data: &frame.data[..w * h], width: w, height: h, channels: 1, black: 16.0 };
-            let chroma = |k: usize| Plane {
-                data: &frame.data[w * h + k * cw * ch..w * h + (k + 1) * cw * ch],
-                width: cw,
-                height: ch,
-                channels: 1,
-                black: 128.0,
-            };
-            let (u_plane, v_plane) = (chroma(0), chroma(1));
-            // Per row, the columns whose samples and neighbours (chroma included) are inside
-            // take the fast path; only the crop's overhang checks bounds.
-            let (lo_x, hi_x, lo_y, hi_y) = (1.0f32, w as f32 - 3.0, 1.0f32, h as f32 - 3.0);
-            for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
-                let (mut x, mut y) = start(row);
-                let (first, last) = inside_span(x, du[0], lo_x, hi_x, side)
+            Planes::Yuv { luma, u: u_plane, v: v_plane, inside: [lo_x, hi_x, lo_y, hi_y] } => {
+                // The columns whose samples and neighbours are inside take the fast path; only
+                // the crop's overhang checks bounds.
+                let (first, last) = inside_span(x, du[0], *lo_x, *hi_x, self.side)
                     .and_then(|(a, b)| {
-                        let (c, d) = inside_span(y, du[1], lo_y, hi_y, side)?;
+                        let (c, d) = inside_span(y, du[1], *lo_y, *hi_y, self.side)?;
                         (a.max(c) <= b.min(d)).then_some((a.max(c), b.min(d)))
                     })
                     .unwrap_or((1, 0));
-                for (col, px) in line.chunks_exact_mut(3).enumerate() {
+                // Blocks of the inside columns, then one column at a time for the rest; `x` and
+                // `y` step by the same additions either way.
+                let blocks_end = first + (last + 1).saturating_sub(first) / BLOCK * BLOCK;
+                let mut col = 0;
+                while col < self.side {
+                    if col >= first && col + BLOCK <= blocks_end {
+                        let (mut xs, mut ys, mut cxs, mut cys) =
+                            ([0.0f32; BLOCK], [0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+                        for k in 0..BLOCK {
+                            (xs[k], ys[k], cxs[k], cys[k]) = (x, y, 0.5 * x - 0.25, 0.5 * y - 0.25);
+                            x += du[0];
+                            y += du[1];
+                        }
+                        let (l, u, v) = (
+                            luma.sample_block_inside(&xs, &ys),
+                            u_plane.sample_block_inside(&cxs, &cys),
+                            v_plane.sample_block_inside(&cxs, &cys),
+                        );
+                        for (k, px) in line[3 * col..3 * (col + BLOCK)].chunks_exact_mut(3).enumerate() {
+                            px.copy_from_slice(&yuv_to_rgb(l[k], u[k], v[k]));
+                        }
+                        col += BLOCK;
+                        continue;
+                    }
                     let (cx, cy) = (0.5 * x - 0.25, 0.5 * y - 0.25);
-                    let (luma, u, v) = if (first..=last).contains(&col) {
+                    if luma.far_outside(x, y) && u_plane.far_outside(cx, cy) {
+                        // Black in every plane (Y 16, U and V 128) is RGB zero, as converted below.
+                        line[3 * col..3 * col + 3].fill(0.0);
+                        x += du[0];
+                        y += du[1];
+                        col += 1;
+                        continue;
+                    }
+                    let (l, u, v) = if (first..=last).contains(&col) {
                         (luma.sample_inside(x, y), u_plane.sample_inside(cx, cy), v_plane.sample_inside(cx, cy))
                     } else {
                         (luma.sample(x, y, 0), u_plane.sample(cx, cy, 0), v_plane.sample(cx, cy, 0))
                     };
-                    let (luma, u, v) = (1.164 * (luma - 16.0), u - 128.0, v - 128.0);
-                    px[0] = ((luma + 1.596 * v) * (1.0 / 255.0)).clamp(0.0, 1.0);
-                    px[1] = ((luma - 0.392 * u - 0.813 * v) * (1.0 / 255.0)).clamp(0.0, 1.0);
-                    px[2] = ((luma + 2.017 * u) * (1.0 / 255.0)).clamp(0.0, 1.0);
+                    line[3 * col..3 * col + 3].copy_from_slice(&yuv_to_rgb(l, u, v));
                     x += du[0];
                     y += du[1];
+                    col += 1;
                 }
             }
         }
@@ -246,6 +422,44 @@ mod tests {
             }
         }
         assert!(inside > side * side / 4 && inside < side * side, "both paths ran: {inside} inside");
+    }
+
+    #[test]
+    fn the_fast_floor_and_whole_part_are_the_librarys_to_the_bit() {
+        let mut values = vec![0.0f32, -0.0, 1.0, -1.0, 0.5, -0.5, 1919.0, 2_147_483_648.0, -3.0e9, f32::MAX];
+        for k in 0..20_000 {
+            let v = (k as f32 - 10_000.0) * 0.137;
+            values.extend([v, v.next_up(), v.next_down(), v.round(), v.round().next_down()]);
+        }
+        for &v in &values {
+            assert_eq!(floor(v).to_bits(), v.floor().to_bits(), "floor({v})");
+            if (0.0..8_388_608.0).contains(&v) {
+                let (whole, fraction) = whole_and_fraction(v);
+                assert_eq!((whole, fraction.to_bits()), (v as i32, (v - (v as i32) as f32).to_bits()), "{v}");
+            }
+        }
+        assert!(floor(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn a_crop_shared_over_threads_is_the_same_to_the_bit() {
+        let (w, h) = (64u32, 48u32);
+        let bytes = PixelFormat::Yuv420p.frame_bytes(w, h);
+        let data: Vec<u8> = (0..bytes).map(|i| ((i * 2_654_435_761) >> 13) as u8).collect();
+        let yuv = Frame { index: 0, width: w, height: h, format: PixelFormat::Yuv420p, data };
+        let roi = Roi { center: [40.0, 20.0], size: 50.0, rotation: -0.4 };
+        for frame in [&yuv, &gradient(40, 30)] {
+            for side in [17, 32] {
+                let mut alone = vec![0.0; side * side * 3];
+                crop_into(frame, &roi, side, &mut alone);
+                for parts in [2, 3, 5] {
+                    let mut shared = vec![-1.0; side * side * 3];
+                    crop_into_parallel(frame, &roi, side, &mut shared, parts);
+                    let same = alone.iter().zip(&shared).all(|(a, b)| a.to_bits() == b.to_bits());
+                    assert!(same, "{side} px in {parts} parts");
+                }
+            }
+        }
     }
 
     #[test]

@@ -20,7 +20,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::model::{BODY_LANDMARKS, INPUT_SIDE, LANDMARKS, PoseModel};
-use crate::roi::{Roi, crop_into};
+use crate::roi::{Roi, crop_into_parallel};
 use crate::video::Frame;
 use crate::{Result, landmarks};
 
@@ -98,11 +98,26 @@ pub struct TrackerOptions {
     pub acquire_threshold: f32,
     /// While lost, the whole-frame search runs on every this many frames.
     pub search_every: usize,
+    /// Threads that share each crop (the same crop to the bit, however many). The model waits for
+    /// its crop, so every core is free while it is made; on two cores the second one's decoder is
+    /// idle most of the time.
+    pub crop_threads: usize,
+}
+
+/// Every core, up to four: beyond that a crop (about a millisecond) is too short to share further.
+pub fn default_crop_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
 }
 
 impl Default for TrackerOptions {
     fn default() -> Self {
-        Self { presence_threshold: 0.5, confirmed_presence_threshold: 0.3, acquire_threshold: 0.9, search_every: 5 }
+        Self {
+            presence_threshold: 0.5,
+            confirmed_presence_threshold: 0.3,
+            acquire_threshold: 0.9,
+            search_every: 5,
+            crop_threads: default_crop_threads(),
+        }
     }
 }
 
@@ -346,7 +361,7 @@ impl<'m> Tracker<'m> {
     fn run(&mut self, kind: RunKind, frame: &Frame, roi: Roi) -> Result<Detection> {
         self.runs[kind as usize] += 1;
         let started = std::time::Instant::now();
-        crop_into(frame, &roi, INPUT_SIDE, &mut self.crop);
+        crop_into_parallel(frame, &roi, INPUT_SIDE, &mut self.crop, self.options.crop_threads);
         let cropped = std::time::Instant::now();
         let raw = self.model.infer(&self.crop, frame.index)?;
         self.crop_secs += (cropped - started).as_secs_f64();
