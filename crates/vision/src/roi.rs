@@ -135,13 +135,14 @@ fn floor(v: f32) -> f32 {
     }
 }
 
-/// `(v as i32, v - (v as i32) as f32)` for `0 ≤ v < 2²³`, in operations that vectorize (Rust's
-/// saturating `as i32` does not): adding 2²³ rounds `v` to the nearest whole number, which the
-/// float's low bits then hold; one less where that rounded up. Both results exact.
+/// `(v as i32, v - (v as i32) as f32)` for `0 ≤ v < 2²²` (a frame's pixels), in operations that
+/// vectorize (Rust's saturating `as i32` does not): adding 2²³ rounds `v` to the nearest whole
+/// number, which the float's low bits then hold (the sum stays below 2²⁴); one less where that
+/// rounded up. Both results exact.
 #[inline]
 fn whole_and_fraction(v: f32) -> (i32, f32) {
     const TWO_23: f32 = 8_388_608.0;
-    debug_assert!((0.0..TWO_23).contains(&v), "{v}");
+    debug_assert!((0.0..0.5 * TWO_23).contains(&v), "{v}");
     let shifted = v + TWO_23;
     let nearest = shifted - TWO_23;
     let up = i32::from(nearest > v);
@@ -433,7 +434,7 @@ mod tests {
         }
         for &v in &values {
             assert_eq!(floor(v).to_bits(), v.floor().to_bits(), "floor({v})");
-            if (0.0..8_388_608.0).contains(&v) {
+            if (0.0..4_194_304.0).contains(&v) {
                 let (whole, fraction) = whole_and_fraction(v);
                 assert_eq!((whole, fraction.to_bits()), (v as i32, (v - (v as i32) as f32).to_bits()), "{v}");
             }
