@@ -2,7 +2,7 @@ use std::path::Path;
 
 use understudy_formats::any::AnyMotion;
 use understudy_formats::{bvh, gmr_pickle, mjlab_npz, native, robot_csv};
-use understudy_motion::Fps;
+use understudy_motion::{Fps, MotionError};
 use understudy_robot::{Kinematics, Robot};
 
 use crate::failure::{Failure, Outcome};
@@ -52,36 +52,26 @@ pub struct Window {
 }
 
 impl Window {
-    fn is_whole(self) -> bool {
-        self.from.is_none() && self.until.is_none()
-    }
-
-    /// The window's ends in a clip of `duration_secs`, checked against it.
-    fn bounds(self, input: &Path, duration_secs: f64) -> Result<Option<(f64, f64)>, Failure> {
-        if self.is_whole() {
-            return Ok(None);
-        }
-        let (from, until) = (self.from.unwrap_or(0.0), self.until.unwrap_or(duration_secs));
-        let frame_apart = until > from;
-        if !(from.is_finite() && until.is_finite() && from >= 0.0 && until <= duration_secs + 1e-9 && frame_apart) {
-            return Err(Failure::new(
-                format!(
-                    "{}: --from {from} --until {until} is not a part of the clip, which lasts 0 … {duration_secs:.3} s",
-                    input.display()
-                ),
-                "give seconds into the clip with --from before --until, both within its duration",
-            ));
-        }
-        Ok(Some((from, until)))
+    /// The window's ends in a clip of `duration_secs` (open ends at the clip's own); `None` for
+    /// the whole clip. `RobotMotion::window` / `HumanMotion::window` check them.
+    fn ends(self, duration_secs: f64) -> Option<(f64, f64)> {
+        (self.from.is_some() || self.until.is_some())
+            .then(|| (self.from.unwrap_or(0.0), self.until.unwrap_or(duration_secs)))
     }
 }
 
-/// A window that `frames_between` still refuses (both ends round to one frame).
-fn window_failure(input: &Path, error: understudy_motion::MotionError) -> Failure {
-    Failure::new(
-        format!("{}: {error}", input.display()),
-        "give a window at least one frame long (--until after --from by 1/fps or more)",
-    )
+/// A window the motion refused, named by the file.
+fn window_failure(input: &Path, error: MotionError) -> Failure {
+    match error {
+        MotionError::BadWindow { from_secs, to_secs, duration_secs } => Failure::new(
+            format!(
+                "{}: --from {from_secs} --until {to_secs} is not a part of the clip, which lasts 0 … {duration_secs:.3} s",
+                input.display()
+            ),
+            "give seconds into the clip with --from before --until (at least a frame apart), both within its duration",
+        ),
+        other => Failure::new(format!("{}: {other}", input.display()), "this is a bug in understudy"),
+    }
 }
 
 pub fn run(
@@ -121,7 +111,7 @@ pub fn run(
             if let Some(secs) = smooth_secs {
                 motion = motion.smoothed(secs);
             }
-            let bounds = window.bounds(input_path, motion.duration_secs())?;
+            let bounds = window.ends(motion.duration_secs());
             if let Some((from, until)) = bounds {
                 motion = motion.window(from, until).map_err(|e| window_failure(input_path, e))?;
             }
@@ -149,7 +139,7 @@ pub fn run(
                 Some(f) if f != motion.fps() => motion.resample(f),
                 _ => motion.clone(),
             };
-            if let Some((from, until)) = window.bounds(input_path, motion.duration_secs())? {
+            if let Some((from, until)) = window.ends(motion.duration_secs()) {
                 motion = motion.window(from, until).map_err(|e| window_failure(input_path, e))?;
             }
             match format {

@@ -101,13 +101,13 @@ impl Plane<'_> {
     /// Bilinear value of channel `c` at `(x, y)` (pixel centres at integers).
     #[inline]
     fn sample(&self, x: f32, y: f32, c: usize) -> f32 {
+        // All four neighbours outside: black, exactly as their mix would give it.
+        if self.far_outside(x, y) {
+            return self.black;
+        }
         let (x0, y0) = (floor(x), floor(y));
         let (fx, fy) = (x - x0, y - y0);
         let (x0, y0) = (x0 as isize, y0 as isize);
-        // All four neighbours outside: black, exactly as their mix would give it.
-        if x0 < -1 || y0 < -1 || x0 >= self.width as isize || y0 >= self.height as isize {
-            return self.black;
-        }
         let at = |xx: isize, yy: isize| -> f32 {
             if xx < 0 || yy < 0 || xx as usize >= self.width || yy as usize >= self.height {
                 self.black
