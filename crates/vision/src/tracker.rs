@@ -99,14 +99,17 @@ pub struct TrackerOptions {
     /// While lost, the whole-frame search runs on every this many frames.
     pub search_every: usize,
     /// Threads that share each crop (the same crop to the bit, however many). The model waits for
-    /// its crop, so every core is free while it is made; on two cores the second one's decoder is
-    /// idle most of the time.
+    /// its crop, so its own cores are free while it is made; the decoder's is not.
     pub crop_threads: usize,
 }
 
-/// Every core, up to four: beyond that a crop (about a millisecond) is too short to share further.
+/// Every core but the decoder's, up to four (beyond that a crop, about a millisecond, is too short
+/// to share further): one on two cores. There a second thread lands on the core ffmpeg is decoding
+/// on and the crop waits for it: in interleaved rounds of `understudy bench extract` (five with lite,
+/// three with full), one thread gave the better ratio in 13 of 16 pairs (means: Sports2D lite 0.73
+/// against 0.70, full 0.79 against 0.76; pose2sim lite 0.68 against 0.67, full 0.74 against 0.73).
 pub fn default_crop_threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
+    std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).clamp(1, 4))
 }
 
 impl Default for TrackerOptions {
