@@ -185,6 +185,7 @@ fn inside_span(p: f32, q: f32, lo: f32, hi: f32, side: usize) -> Option<(usize, 
 pub fn crop_into(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]) {
     debug_assert_eq!(out.len(), side * side * 3);
     let sampler = Sampler::new(frame, roi, side);
+    sampler.warm(0..side);
     for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
         sampler.row(row, line);
     }
@@ -201,6 +202,8 @@ pub fn crop_into_parallel(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]
     let sampler = Sampler::new(frame, roi, side);
     let rows_per_part = side.div_ceil(parts);
     let crop_part = |part: usize, lines: &mut [f32]| {
+        let first_row = part * rows_per_part;
+        sampler.warm(first_row..first_row + lines.len() / (side * 3));
         for (k, line) in lines.chunks_exact_mut(side * 3).enumerate() {
             sampler.row(part * rows_per_part + k, line);
         }
@@ -276,6 +279,46 @@ impl<'a> Sampler<'a> {
             (self.origin[0] + f64::from(self.dv[0]) * row as f64 - 0.5) as f32,
             (self.origin[1] + f64::from(self.dv[1]) * row as f64 - 0.5) as f32,
         )
+    }
+
+    /// Reads one byte of every cache line in the frame rows that crop rows `rows` sample, whole
+    /// rows at a time, in memory order. The frame has just been written by the reader thread on
+    /// another core; the crop's own reads (two short runs of a row per plane and crop row, a few
+    /// cache lines each) come from there one miss at a time, while a pass in memory order is what
+    /// the hardware prefetcher streams. In the run it takes a pose2sim crop from 2.2 to 1.4 ms,
+    /// the pass included (`docs/BENCHMARKS.md`). Reading changes nothing: the crop is the same.
+    fn warm(&self, rows: std::ops::Range<usize>) {
+        if rows.is_empty() {
+            return;
+        }
+        // The image rows under the crop rows' four corners, a pixel of bilinear neighbour beyond.
+        let (mut top, mut bottom) = (f32::INFINITY, f32::NEG_INFINITY);
+        for row in [rows.start, rows.end] {
+            let (_, y) = self.start(row);
+            for y in [y, y + self.du[1] * self.side as f32] {
+                (top, bottom) = (top.min(y), bottom.max(y));
+            }
+        }
+        let (top, bottom) = (top - 1.0, bottom + 2.0);
+        let touch = |plane: &Plane<'_>, scale: f32| {
+            let stride = plane.width * plane.channels;
+            let first = (top * scale).max(0.0) as usize;
+            let end = ((bottom * scale).max(0.0) as usize + 1).min(plane.height);
+            if first >= end {
+                return;
+            }
+            let bytes = &plane.data[first * stride..end * stride];
+            let sum = bytes.iter().step_by(64).fold(0u8, |sum, &b| sum.wrapping_add(b));
+            std::hint::black_box(sum);
+        };
+        match &self.planes {
+            Planes::Rgb(plane) => touch(plane, 1.0),
+            Planes::Yuv { luma, u, v, .. } => {
+                touch(luma, 1.0);
+                touch(u, 0.5);
+                touch(v, 0.5);
+            }
+        }
     }
 
     /// Fills `line` (`side × 3` values) with crop row `row`.
