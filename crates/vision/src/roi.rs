@@ -193,7 +193,8 @@ pub fn crop_into(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]) {
 
 /// [`crop_into`] with the rows shared out over `parts` threads (the calling one among them). Every
 /// row is computed exactly as `crop_into` computes it, so the crop is the same to the bit; only the
-/// time differs. Extraction shares it over the cores other than the decoder's ([`crate::tracker::default_crop_threads`]).
+/// time differs. Extraction shares it over the cores other than the decoder's
+/// ([`crate::tracker::default_crop_threads`]).
 pub fn crop_into_parallel(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32], parts: usize) {
     debug_assert_eq!(out.len(), side * side * 3);
     if parts <= 1 {
