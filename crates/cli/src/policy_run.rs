@@ -103,6 +103,8 @@ impl Run {
     /// A run folder, or one of its checkpoint folders (`RUN/checkpoints/iter_N`): the run with that
     /// checkpoint pinned in place of the newest.
     pub fn open(path: &Path) -> Result<Self, Failure> {
+        let named = named_checkpoint(path)?;
+        let path = named.as_deref().unwrap_or(path);
         let (dir, pinned) = match checkpoint_of_run(path) {
             Some((run, iteration)) if !path.join(RUN_FILE).is_file() => {
                 (run.clone(), Some((iteration, path.to_owned())))
@@ -220,6 +222,29 @@ pub fn env_config_file(path: Option<&Path>) -> Result<EnvConfig, Failure> {
 /// `--ppo-config`: the PPO config, or BeyondMimic's defaults.
 pub fn ppo_config_file(path: Option<&Path>) -> Result<PpoConfig, Failure> {
     config_file(path, |text, origin| Ok(PpoConfig::from_toml(text, origin)?))
+}
+
+/// `RUN/checkpoints/iter_N` written without the folder's zero padding (`iter_1400` for
+/// `iter_001400`): the folder it names. A name of that form that names no kept checkpoint is an
+/// error listing the ones kept; any other path is left to [`Run::open`] (`None`).
+fn named_checkpoint(path: &Path) -> Result<Option<PathBuf>, Failure> {
+    let iteration = path.file_name().and_then(|n| n.to_str()?.strip_prefix("iter_")?.parse::<u64>().ok());
+    let (Some(iteration), Some(parent)) = (iteration, path.parent()) else { return Ok(None) };
+    if path.exists() || parent.file_name().is_none_or(|n| n != CHECKPOINTS) {
+        return Ok(None);
+    }
+    let run = parent.parent().unwrap_or(Path::new("."));
+    let padded = checkpoint_dir(run, iteration);
+    if padded.join("trainer.json").is_file() {
+        return Ok(Some(padded));
+    }
+    let kept: Vec<String> = checkpoints(run).iter().map(|(n, _)| n.to_string()).collect();
+    let hint = if kept.is_empty() {
+        format!("{} keeps no checkpoint yet", run.display())
+    } else {
+        format!("the run keeps iterations {} (`train --keep-every K` keeps more)", kept.join(", "))
+    };
+    Err(Failure::new(format!("{}: no checkpoint of iteration {iteration}", path.display()), hint))
 }
 
 pub fn checkpoint_dir(run: &Path, iteration: u64) -> PathBuf {

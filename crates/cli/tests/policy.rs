@@ -158,6 +158,16 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let alone = json(&["eval", s(&straight.join("checkpoints/iter_000002")), "--episodes", "2", "--json"]);
     assert_eq!(sweep[1]["errors"], alone["errors"]);
     assert_eq!(sweep[1]["success_rate"], alone["success_rate"]);
+    // A checkpoint named without the folder's zero padding is the same one; one not kept is an
+    // error that lists the kept ones.
+    let unpadded = json(&["eval", s(&straight.join("checkpoints/iter_2")), "--episodes", "2", "--json"]);
+    assert_eq!(unpadded["errors"], alone["errors"]);
+    let out = understudy(&["eval", s(&straight.join("checkpoints/iter_9")), "--episodes", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("no checkpoint of iteration 9") && stderr.contains("1, 2, 3"),
+        "{stderr}"
+    );
     assert_ne!(sweep[0]["errors"], sweep[2]["errors"], "each checkpoint's own policy");
     let text = ok(&["eval", s(&straight), "--checkpoints", "--episodes", "1"]);
     assert!(text.contains("3 checkpoints of") && text.contains("best: iteration"), "{text}");
