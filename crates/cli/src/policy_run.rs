@@ -94,7 +94,7 @@ pub fn checkpoint_of_run(path: &Path) -> Option<(PathBuf, u64)> {
     if !path.join("trainer.json").is_file() {
         return None;
     }
-    let iteration = path.file_name()?.to_str()?.strip_prefix("iter_")?.parse().ok()?;
+    let iteration = checkpoint_iteration(path)?;
     let parent = path.parent()?;
     (parent.file_name()? == CHECKPOINTS).then(|| (parent.parent().unwrap_or(Path::new(".")).to_owned(), iteration))
 }
@@ -228,7 +228,7 @@ pub fn ppo_config_file(path: Option<&Path>) -> Result<PpoConfig, Failure> {
 /// `iter_001400`): the folder it names. A name of that form that names no kept checkpoint is an
 /// error listing the ones kept; any other path is left to [`Run::open`] (`None`).
 fn named_checkpoint(path: &Path) -> Result<Option<PathBuf>, Failure> {
-    let iteration = path.file_name().and_then(|n| n.to_str()?.strip_prefix("iter_")?.parse::<u64>().ok());
+    let iteration = checkpoint_iteration(path);
     let (Some(iteration), Some(parent)) = (iteration, path.parent()) else { return Ok(None) };
     if path.exists() || parent.file_name().is_none_or(|n| n != CHECKPOINTS) {
         return Ok(None);
@@ -247,6 +247,11 @@ fn named_checkpoint(path: &Path) -> Result<Option<PathBuf>, Failure> {
     Err(Failure::new(format!("{}: no checkpoint of iteration {iteration}", path.display()), hint))
 }
 
+/// The iteration a checkpoint folder's name `iter_N` gives (padded or not).
+fn checkpoint_iteration(path: &Path) -> Option<u64> {
+    path.file_name()?.to_str()?.strip_prefix("iter_")?.parse().ok()
+}
+
 pub fn checkpoint_dir(run: &Path, iteration: u64) -> PathBuf {
     run.join(CHECKPOINTS).join(format!("iter_{iteration:06}"))
 }
@@ -257,8 +262,7 @@ pub fn checkpoints(run: &Path) -> Vec<(u64, PathBuf)> {
         .flatten()
         .flatten()
         .filter_map(|entry| {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            let iteration = name.strip_prefix("iter_")?.parse().ok()?;
+            let iteration = checkpoint_iteration(&entry.path())?;
             entry.path().join("trainer.json").is_file().then(|| (iteration, entry.path()))
         })
         .collect();

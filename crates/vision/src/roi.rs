@@ -206,7 +206,7 @@ pub fn crop_into_parallel(frame: &Frame, roi: &Roi, side: usize, out: &mut [f32]
         let first_row = part * rows_per_part;
         sampler.warm(first_row..first_row + lines.len() / (side * 3));
         for (k, line) in lines.chunks_exact_mut(side * 3).enumerate() {
-            sampler.row(part * rows_per_part + k, line);
+            sampler.row(first_row + k, line);
         }
     };
     let mut chunks = out.chunks_mut(rows_per_part * side * 3).enumerate();
