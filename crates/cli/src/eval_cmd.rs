@@ -28,6 +28,9 @@ pub struct EvalArgs<'a> {
     pub payload_kg: Option<f64>,
     pub payload_body: &'a str,
     pub clean: bool,
+    /// Draw the trials' start noise and randomization from this seed instead of the run's
+    /// (`env.toml`'s `seed`): another set of trials, e.g. to report a checkpoint chosen on the first.
+    pub seed: Option<u64>,
     pub json: bool,
     /// Record one joint of the first episode (the one the reference moves most) for a figure.
     pub trace: bool,
@@ -128,6 +131,8 @@ pub struct EvalReport {
     pub episodes: usize,
     pub reference_steps: usize,
     pub payload_kg: f64,
+    /// The seed the trials' start noise and randomization were drawn from.
+    pub seed: u64,
     pub success_rate: f64,
     pub errors: Errors,
     pub per_episode: Vec<EpisodeResult>,
@@ -253,6 +258,9 @@ impl Setup {
         if args.clean {
             config = config.without_noise();
         }
+        if let Some(seed) = args.seed {
+            config.seed = seed;
+        }
         config.noise.enabled = false;
         config.randomization.push = None;
         config.sampling.from_start = true;
@@ -367,6 +375,7 @@ fn evaluate_with(args: &EvalArgs<'_>, source: Source, setup: &Setup) -> Result<E
         episodes: per_episode.len(),
         reference_steps: steps,
         payload_kg,
+        seed: config.seed,
         success_rate: per_episode.iter().filter(|e| e.success).count() as f64 / count,
         errors: mean_errors(&per_episode),
         per_episode,
@@ -838,12 +847,13 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
         return Ok(());
     }
     println!(
-        "policy of iteration {} on {} ({} steps), {} episodes{}",
+        "policy of iteration {} on {} ({} steps), {} episodes{}{}",
         report.iteration,
         report.motion,
         report.reference_steps,
         report.episodes,
-        if payload_kg > 0.0 { format!(", {payload_kg} kg in {}", args.payload_body) } else { String::new() }
+        if payload_kg > 0.0 { format!(", {payload_kg} kg in {}", args.payload_body) } else { String::new() },
+        args.seed.map(|seed| format!(", trials of seed {seed}")).unwrap_or_default()
     );
     println!("  success rate           {:>7.1} %", 100.0 * report.success_rate);
     println!("  body position MAE      {:>7.3} m", report.errors.body_pos_m);

@@ -238,6 +238,11 @@ enum Command {
         /// No start noise and no domain randomization.
         #[arg(long)]
         clean: bool,
+        /// Draw the trials' start noise and randomization from this seed instead of the run's
+        /// (its env.toml `seed`): a second set of trials, e.g. to report a checkpoint that
+        /// `--checkpoints` chose on the first set.
+        #[arg(long)]
+        seed: Option<u64>,
         /// Also write the first episode as executed (any robot-motion format, by extension), for
         /// `understudy view ROLLOUT MOTION`.
         #[arg(long)]
@@ -557,6 +562,7 @@ fn main() -> ExitCode {
             payload_kg,
             payload_body,
             clean,
+            seed,
             rollout,
             plots,
             recording,
@@ -569,6 +575,7 @@ fn main() -> ExitCode {
             payload_kg,
             payload_body: &payload_body,
             clean,
+            seed,
             json,
             trace: false,
             segments: true,

@@ -158,6 +158,13 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let alone = json(&["eval", s(&straight.join("checkpoints/iter_000002")), "--episodes", "2", "--json"]);
     assert_eq!(sweep[1]["errors"], alone["errors"]);
     assert_eq!(sweep[1]["success_rate"], alone["success_rate"]);
+    // The run's own seed draws the same trials; another seed draws others.
+    let second = straight.join("checkpoints/iter_000002");
+    let args = |seed| ["eval", s(&second), "--episodes", "2", "--json", "--seed", seed];
+    let (same, reseeded) = (json(&args("0")), json(&args("7")));
+    assert_eq!((alone["seed"].as_u64(), same["seed"].as_u64(), reseeded["seed"].as_u64()), (Some(0), Some(0), Some(7)));
+    assert_eq!(same["per_episode"], alone["per_episode"]);
+    assert_ne!(reseeded["per_episode"], alone["per_episode"], "another seed, other start noise");
     // A checkpoint named without the folder's zero padding is the same one; one not kept is an
     // error that lists the kept ones.
     let unpadded = json(&["eval", s(&straight.join("checkpoints/iter_2")), "--episodes", "2", "--json"]);

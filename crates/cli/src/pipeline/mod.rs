@@ -613,6 +613,7 @@ fn task_stages(
             payload_kg: None,
             payload_body: "right_hand",
             clean: false,
+            seed: None,
             json: false,
             trace: true,
             segments: true,
