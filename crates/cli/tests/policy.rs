@@ -155,11 +155,11 @@ fn train_resume_export_and_eval_a_tracking_policy() {
         |key: &str| -> Vec<u64> { sweep.as_array().unwrap().iter().map(|r| r[key].as_u64().unwrap()).collect() };
     assert_eq!(column("iteration"), vec![1, 2, 3]);
     assert_eq!(column("samples"), vec![16, 32, 48]);
-    let alone = json(&["eval", s(&straight.join("checkpoints/iter_000002")), "--episodes", "2", "--json"]);
+    let second = straight.join("checkpoints/iter_000002");
+    let alone = json(&["eval", s(&second), "--episodes", "2", "--json"]);
     assert_eq!(sweep[1]["errors"], alone["errors"]);
     assert_eq!(sweep[1]["success_rate"], alone["success_rate"]);
     // The run's own seed draws the same trials; another seed draws others.
-    let second = straight.join("checkpoints/iter_000002");
     let args = |seed| ["eval", s(&second), "--episodes", "2", "--json", "--seed", seed];
     let (same, reseeded) = (json(&args("0")), json(&args("7")));
     assert_eq!((alone["seed"].as_u64(), same["seed"].as_u64(), reseeded["seed"].as_u64()), (Some(0), Some(0), Some(7)));
@@ -179,7 +179,7 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let text = ok(&["eval", s(&straight), "--checkpoints", "--episodes", "1"]);
     assert!(text.contains("3 checkpoints of") && text.contains("best: iteration"), "{text}");
     for (args, expected) in [
-        (vec![s(&straight.join("checkpoints/iter_000002"))], "is one policy"),
+        (vec![s(&second)], "is one policy"),
         (vec![s(&straight), "--plots", s(dir.path())], "--plots draws one policy's episode"),
     ] {
         let mut args = [vec!["eval", "--checkpoints"], args].concat();
