@@ -195,8 +195,9 @@ enum Command {
         /// Save a checkpoint every this many iterations (and always at the end).
         #[arg(long, default_value_t = 50)]
         checkpoint_every: u64,
-        /// Besides the newest two, keep the checkpoints whose iteration is a multiple of this, to
-        /// evaluate them later (`understudy eval RUN/checkpoints/iter_N`); 0 keeps only the two.
+        /// Besides the newest two, keep the checkpoints whose iteration is a multiple of this, and
+        /// those a run stopped on (before a resume), to evaluate them later (`understudy eval
+        /// RUN/checkpoints/iter_N`); 0 keeps only the two.
         #[arg(long, default_value_t = 0)]
         keep_every: u64,
         /// Environment config TOML (default: the seed paper's task, BeyondMimic's randomization).

@@ -353,19 +353,19 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         );
         let stop = done_by_count || done_by_budget || interrupted;
         write_curves(&curves_path, &rows)?;
+        let why = if interrupted {
+            "interrupted"
+        } else if done_by_count {
+            "reached --iterations"
+        } else {
+            "budget spent"
+        };
         if stop || stats.iteration.is_multiple_of(args.checkpoint_every) {
-            save(&trainer, &env, &run.dir, stats.iteration, args.keep_every)?;
+            save(&trainer, &env, &run.dir, stats.iteration, args.keep_every, stop.then_some(why))?;
             write_training_figures(&run.dir)?;
             last_saved = stats.iteration;
         }
         if stop {
-            let why = if interrupted {
-                "interrupted"
-            } else if done_by_count {
-                "reached --iterations"
-            } else {
-                "budget spent"
-            };
             println!(
                 "stopped at iteration {} ({why}): {} samples, {:.1} min this run; checkpoint {}",
                 stats.iteration,
@@ -395,14 +395,31 @@ fn write_curves(path: &Path, rows: &[String]) -> Outcome {
 /// the episodes in progress and matches an uninterrupted one bit for bit.
 const ENV_STATE_FILE: &str = "env.json";
 
-/// A checkpoint, then the older ones pruned (but those on a multiple of `keep_every`, when it is
-/// not 0).
-fn save(trainer: &Trainer<TchActorCritic>, env: &TrackingTask, run: &Path, iteration: u64, keep_every: u64) -> Outcome {
+/// Beside a checkpoint a run stopped on: why it stopped. With `--keep-every`, such a checkpoint
+/// outlives the pruning, so the end of every run (evaluated, perhaps, before a resume) stays.
+const STOPPED_FILE: &str = "stopped.txt";
+
+/// A checkpoint (marked as where the run stopped, and why, when `stopped` says so), then the
+/// older ones pruned: but, when `keep_every` is not 0, those on a multiple of it and those a run
+/// stopped on.
+fn save(
+    trainer: &Trainer<TchActorCritic>,
+    env: &TrackingTask,
+    run: &Path,
+    iteration: u64,
+    keep_every: u64,
+    stopped: Option<&str>,
+) -> Outcome {
     let state = serde_json::to_vec(&env.env.snapshot()).map_err(|e| Failure::new(e.to_string(), ""))?;
-    trainer.save_with(&checkpoint_dir(run, iteration), &[(ENV_STATE_FILE, &state)])?;
+    let dir = checkpoint_dir(run, iteration);
+    trainer.save_with(&dir, &[(ENV_STATE_FILE, &state)])?;
+    if let Some(why) = stopped {
+        write_text(&dir.join(STOPPED_FILE), &format!("a run stopped here: {why}\n"))?;
+    }
     let all = checkpoints(run);
     for (old_iteration, old) in all.iter().take(all.len().saturating_sub(1 + KEEP_OLDER_CHECKPOINTS)) {
-        if keep_every == 0 || !old_iteration.is_multiple_of(keep_every) {
+        let kept = keep_every > 0 && (old_iteration.is_multiple_of(keep_every) || old.join(STOPPED_FILE).is_file());
+        if !kept {
             let _ = std::fs::remove_dir_all(old);
         }
     }

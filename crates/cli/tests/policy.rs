@@ -29,6 +29,16 @@ fn curve_iterations(run: &Path) -> Vec<u64> {
     text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
 }
 
+/// The iterations of a run's checkpoint folders, oldest first.
+fn kept_checkpoints(run: &Path) -> Vec<u64> {
+    let mut kept: Vec<u64> = std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().strip_prefix("iter_").unwrap().parse().unwrap())
+        .collect();
+    kept.sort();
+    kept
+}
+
 /// Width and height from a PNG file's header (after its signature, the IHDR chunk).
 fn png_size(path: &Path) -> (u32, u32) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -139,6 +149,19 @@ fn train_resume_export_and_eval_a_tracking_policy() {
         assert_eq!(recording_rows(&run.join("training.rrd"), "/curves/mean_step_reward"), 3);
     }
     assert!(!run.join("checkpoints/iter_000001").exists() && run.join("checkpoints/iter_000003").is_dir());
+
+    // With `--keep-every`, the checkpoint a run stopped on outlives a resume's pruning (here
+    // iteration 2 of 5, on no multiple of 10); those between are pruned as before.
+    let ended = dir.path().join("ended");
+    for iterations in ["2", "5"] {
+        let mut args = vec!["train", s(&motion), "-o", s(&ended), "--iterations", iterations, "--keep-every", "10"];
+        args.extend(common);
+        ok(&args);
+    }
+    assert_eq!(kept_checkpoints(&ended), vec![2, 4, 5]);
+    let why = std::fs::read_to_string(ended.join("checkpoints/iter_000002/stopped.txt")).unwrap();
+    assert!(why.contains("reached --iterations"), "{why}");
+    assert!(!ended.join("checkpoints/iter_000004/stopped.txt").exists());
 
     // Resuming continues the environments' episodes too: the same policy and curve, bit for bit,
     // as three iterations in one go.
