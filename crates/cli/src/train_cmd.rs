@@ -353,19 +353,19 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         );
         let stop = done_by_count || done_by_budget || interrupted;
         write_curves(&curves_path, &rows)?;
-        let why = if interrupted {
+        let stopped = stop.then_some(if interrupted {
             "interrupted"
         } else if done_by_count {
             "reached --iterations"
         } else {
             "budget spent"
-        };
+        });
         if stop || stats.iteration.is_multiple_of(args.checkpoint_every) {
-            save(&trainer, &env, &run.dir, stats.iteration, args.keep_every, stop.then_some(why))?;
+            save(&trainer, &env, &run.dir, stats.iteration, args.keep_every, stopped)?;
             write_training_figures(&run.dir)?;
             last_saved = stats.iteration;
         }
-        if stop {
+        if let Some(why) = stopped {
             println!(
                 "stopped at iteration {} ({why}): {} samples, {:.1} min this run; checkpoint {}",
                 stats.iteration,
@@ -411,11 +411,11 @@ fn save(
     stopped: Option<&str>,
 ) -> Outcome {
     let state = serde_json::to_vec(&env.env.snapshot()).map_err(|e| Failure::new(e.to_string(), ""))?;
-    let dir = checkpoint_dir(run, iteration);
-    trainer.save_with(&dir, &[(ENV_STATE_FILE, &state)])?;
-    if let Some(why) = stopped {
-        write_text(&dir.join(STOPPED_FILE), &format!("a run stopped here: {why}\n"))?;
-    }
+    // The mark goes in with the checkpoint's own files, so it is there exactly when the checkpoint is.
+    let mark = stopped.map(|why| format!("a run stopped here: {why}\n"));
+    let mut files: Vec<(&str, &[u8])> = vec![(ENV_STATE_FILE, &state)];
+    files.extend(mark.as_deref().map(|mark| (STOPPED_FILE, mark.as_bytes())));
+    trainer.save_with(&checkpoint_dir(run, iteration), &files)?;
     let all = checkpoints(run);
     for (old_iteration, old) in all.iter().take(all.len().saturating_sub(1 + KEEP_OLDER_CHECKPOINTS)) {
         let kept = keep_every > 0 && (old_iteration.is_multiple_of(keep_every) || old.join(STOPPED_FILE).is_file());
