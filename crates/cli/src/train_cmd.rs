@@ -164,16 +164,14 @@ fn source_checkpoint(path: &Path, ppo: &PpoConfig) -> Result<InitFrom, Failure> 
     Ok(InitFrom { checkpoint, iteration, samples: state.samples })
 }
 
-/// Removes what a new run wrote before failing to start (its configs would be resumed next time):
-/// the folder, if this run made it, else the run's own files in it.
-fn discard_new_run(dir: &Path, folder_existed: bool) {
-    if folder_existed {
-        for file in [RUN_FILE, ENV_FILE, PPO_FILE] {
-            let _ = std::fs::remove_file(dir.join(file));
-        }
-    } else {
-        let _ = std::fs::remove_dir_all(dir);
-    }
+/// A new run's folder and its own files (motion, configs), written once everything it needs has
+/// loaded: a run that fails to start leaves nothing a later command would take for a run to resume.
+fn write_new_run(run: &Run) -> Outcome {
+    std::fs::create_dir_all(&run.dir)
+        .map_err(|e| Failure::new(format!("cannot create {}: {e}", run.dir.display()), "choose another -o folder"))?;
+    write_text(&run.dir.join(ENV_FILE), &run.env_config.to_toml())?;
+    write_text(&run.dir.join(PPO_FILE), &run.ppo.to_toml())?;
+    write_text(&run.dir.join(RUN_FILE), &serde_json::to_string_pretty(&run.spec).unwrap_or_default())
 }
 
 /// A branched run's curves begin with its source run's rows up to the branch point (when the
@@ -217,7 +215,6 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
         ));
     }
     let resuming = args.output.join(RUN_FILE).is_file();
-    let output_existed = args.output.exists();
     let run = if resuming {
         let run = Run::open(args.output)?;
         if run.spec.motion_sha256 != motion_sha256 {
@@ -247,12 +244,6 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
             envs: args.envs,
             init_from,
         };
-        std::fs::create_dir_all(args.output).map_err(|e| {
-            Failure::new(format!("cannot create {}: {e}", args.output.display()), "choose another -o folder")
-        })?;
-        write_text(&args.output.join(ENV_FILE), &env_config.to_toml())?;
-        write_text(&args.output.join(PPO_FILE), &ppo.to_toml())?;
-        write_text(&args.output.join(RUN_FILE), &serde_json::to_string_pretty(&spec).unwrap_or_default())?;
         Run { dir: args.output.to_owned(), spec, env_config, ppo, pinned: None }
     };
 
@@ -261,18 +252,20 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     let mut env = tracking_env(&robot, reference.clone(), run.env_config.clone(), run.spec.envs)?;
     let mut trainer = new_trainer(&env, run.ppo.clone());
     let mut start_iteration = 0;
+    let mut branched_from = None;
     if let Some((iteration, checkpoint)) = latest_checkpoint(&run.dir) {
         trainer.resume(&checkpoint)?;
         restore_environment(&mut env, &checkpoint)?;
         start_iteration = iteration;
     } else if let Some(from) = &run.spec.init_from {
-        if let Err(e) = trainer.start_from(&from.checkpoint) {
-            if !resuming {
-                discard_new_run(&run.dir, output_existed);
-            }
-            return Err(e.into());
-        }
+        trainer.start_from(&from.checkpoint)?;
         start_iteration = from.iteration;
+        branched_from = Some(from);
+    }
+    if !resuming {
+        write_new_run(&run)?;
+    }
+    if let Some(from) = branched_from {
         branch_curves(&from.checkpoint, from.iteration, &run.dir.join(CURVES_FILE))?;
         println!(
             "starting from {} (iteration {}, {} samples) under this run's env.toml and ppo.toml; its episodes start afresh",

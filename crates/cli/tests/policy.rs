@@ -580,3 +580,35 @@ fn eval_and_export_name_a_folder_that_is_not_a_run() {
         assert!(!stderr.contains("panicked"));
     }
 }
+
+#[test]
+fn a_run_that_cannot_start_leaves_nothing_to_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let truncated = dir.path().join("truncated.npz");
+    let examples = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
+    let motion = dir.path().join("wave.npz");
+    ok(&["convert", s(&examples.join("g1_wave.toml")), "-o", s(&motion)]);
+    std::fs::write(&truncated, &std::fs::read(&motion).unwrap()[..1000]).unwrap();
+    let human = examples.join("human/wave_a.toml");
+    let made = dir.path().join("made");
+    std::fs::create_dir(&made).unwrap();
+    // A motion that is not an npz, and a human motion where a robot's is needed; into a new
+    // folder and into one the user made.
+    for (bad, expected) in [(&truncated, "not an npz archive"), (&human, "robot")] {
+        for (run, folder_existed) in [(dir.path().join("new"), false), (made.clone(), true)] {
+            let out =
+                understudy(&["train", s(bad), "-o", s(&run), "--envs", "2", "--iterations", "1", "--threads", "1"]);
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert!(!out.status.success() && stderr.contains(expected) && stderr.contains("hint:"), "{stderr}");
+            assert!(!stderr.contains("panicked"), "{stderr}");
+            assert_eq!(run.exists(), folder_existed, "{}", run.display());
+            if folder_existed {
+                assert_eq!(std::fs::read_dir(&run).unwrap().count(), 0, "nothing written into {}", run.display());
+            }
+        }
+    }
+    // So the same folder then takes the right motion as a new run, not as a resume of the wrong one.
+    let out = ok(&["train", s(&motion), "-o", s(&made), "--envs", "2", "--iterations", "1", "--threads", "1"]);
+    assert!(out.contains("training g1") && !out.contains("resuming"), "{out}");
+    assert_eq!(curve_iterations(&made), vec![1]);
+}
