@@ -45,6 +45,8 @@ pub struct EvalArgs<'a> {
     pub recording: Option<&'a Path>,
     /// Evaluate every checkpoint the run folder kept instead of its newest ([`sweep`]).
     pub checkpoints: bool,
+    /// Threads for physics and networks (`None`: one per core).
+    pub threads: Option<usize>,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -818,6 +820,10 @@ fn run_sweep(args: &EvalArgs<'_>) -> Outcome {
 }
 
 pub fn run(args: &EvalArgs<'_>) -> Outcome {
+    if args.threads == Some(0) {
+        return Err(Failure::new("--threads must be at least 1", "e.g. `--threads 1` beside a training run"));
+    }
+    crate::policy_run::use_threads(args.threads);
     if args.checkpoints {
         return run_sweep(args);
     }

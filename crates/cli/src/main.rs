@@ -260,6 +260,10 @@ enum Command {
         /// same trials: success and errors by iteration and samples, and the best checkpoint.
         #[arg(long)]
         checkpoints: bool,
+        /// Threads for physics and networks (default: one per core; one leaves the other cores to
+        /// a training run beside it).
+        #[arg(long)]
+        threads: Option<usize>,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
@@ -568,6 +572,7 @@ fn main() -> ExitCode {
             plots,
             recording,
             checkpoints,
+            threads,
             json,
         } => eval_cmd::run(&eval_cmd::EvalArgs {
             run: &run,
@@ -584,6 +589,7 @@ fn main() -> ExitCode {
             plots: plots.as_deref(),
             recording: recording.as_deref(),
             checkpoints,
+            threads,
         }),
         Command::Export { run, output } => export_cmd::run(&run, &output),
         Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, max_side, json } } => {

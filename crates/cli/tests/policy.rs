@@ -188,6 +188,12 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     assert_eq!((alone["seed"].as_u64(), same["seed"].as_u64(), reseeded["seed"].as_u64()), (Some(0), Some(0), Some(7)));
     assert_eq!(same["per_episode"], alone["per_episode"]);
     assert_ne!(reseeded["per_episode"], alone["per_episode"], "another seed, other start noise");
+    // One thread (beside a training run) gives the same trials as one per core.
+    let one_thread = json(&["eval", s(&second), "--episodes", "2", "--json", "--threads", "1"]);
+    assert_eq!(one_thread["per_episode"], alone["per_episode"]);
+    let out = understudy(&["eval", s(&second), "--episodes", "1", "--threads", "0"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--threads must be at least 1"), "{stderr}");
     // A checkpoint named without the folder's zero padding is the same one; one not kept is an
     // error that lists the kept ones.
     let unpadded = json(&["eval", s(&straight.join("checkpoints/iter_2")), "--episodes", "2", "--json"]);
