@@ -820,10 +820,7 @@ fn run_sweep(args: &EvalArgs<'_>) -> Outcome {
 }
 
 pub fn run(args: &EvalArgs<'_>) -> Outcome {
-    if args.threads == Some(0) {
-        return Err(Failure::new("--threads must be at least 1", "e.g. `--threads 1` beside a training run"));
-    }
-    crate::policy_run::use_threads(args.threads);
+    crate::policy_run::use_threads(args.threads)?;
     if args.checkpoints {
         return run_sweep(args);
     }

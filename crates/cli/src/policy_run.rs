@@ -67,13 +67,16 @@ pub struct Run {
     pub pinned: Option<(u64, PathBuf)>,
 }
 
-/// Sizes the physics pool and the network backend for this process: `threads`, or one per core.
-/// The pool is built once; a later call keeps the first size for the physics.
-pub fn use_threads(threads: Option<usize>) -> usize {
-    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+/// Sizes the physics pool and the network backend for this process (`--threads`): `threads`, or
+/// one per core. The pool is built once; a later call keeps the first size for the physics.
+pub fn use_threads(threads: Option<usize>) -> Result<usize, Failure> {
+    if threads == Some(0) {
+        return Err(Failure::new("--threads must be at least 1", "e.g. `--threads 1` beside another run"));
+    }
+    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().ok();
     understudy_learn::set_backend_threads(threads);
-    threads
+    Ok(threads)
 }
 
 fn io_failure(path: &Path, e: impl std::fmt::Display, hint: &str) -> Failure {

@@ -198,7 +198,7 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     if args.envs == 0 || args.checkpoint_every == 0 {
         return Err(Failure::new("--envs and --checkpoint-every must be at least 1", "e.g. `--envs 64`"));
     }
-    let threads = crate::policy_run::use_threads(args.threads);
+    let threads = crate::policy_run::use_threads(args.threads)?;
 
     let motion_path = std::path::absolute(args.motion).unwrap_or_else(|_| args.motion.to_owned());
     let motion_sha256 = sha256_file(&motion_path)?;

@@ -613,6 +613,11 @@ fn a_run_that_cannot_start_leaves_nothing_to_resume() {
             }
         }
     }
+    // No threads at all is refused before anything is written.
+    let out = understudy(&["train", s(&motion), "-o", s(&made), "--envs", "2", "--iterations", "1", "--threads", "0"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--threads must be at least 1"), "{stderr}");
+    assert_eq!(std::fs::read_dir(&made).unwrap().count(), 0, "nothing written into {}", made.display());
     // So the same folder then takes the right motion as a new run, not as a resume of the wrong one.
     let out = ok(&["train", s(&motion), "-o", s(&made), "--envs", "2", "--iterations", "1", "--threads", "1"]);
     assert!(out.contains("training g1") && !out.contains("resuming"), "{out}");
