@@ -45,8 +45,6 @@ pub struct EvalArgs<'a> {
     pub recording: Option<&'a Path>,
     /// Evaluate every checkpoint the run folder kept instead of its newest ([`sweep`]).
     pub checkpoints: bool,
-    /// Threads for physics and networks (`None`: one per core).
-    pub threads: Option<usize>,
 }
 
 /// Mean absolute errors over the steps before an episode ended.
@@ -820,7 +818,6 @@ fn run_sweep(args: &EvalArgs<'_>) -> Outcome {
 }
 
 pub fn run(args: &EvalArgs<'_>) -> Outcome {
-    crate::policy_run::use_threads(args.threads)?;
     if args.checkpoints {
         return run_sweep(args);
     }

@@ -621,7 +621,6 @@ fn task_stages(
             plots: None,
             recording: None,
             checkpoints: false,
-            threads: None,
         })?;
         crate::eval_figures::write(&dir.join(outputs::FIGURES_DIR), &e, None)?;
         e.motion = outputs::SEQUENCE_FILE.into();
