@@ -11,6 +11,16 @@ use crate::{OutputFormat, ReadArgs, input};
 /// The tracking trainers (BeyondMimic, mjlab) read motion at 50 fps.
 pub const MJLAB_FPS: f64 = 50.0;
 
+/// `--to` if given, else the format `output`'s extension names.
+pub fn output_format(to: Option<OutputFormat>, output: &Path) -> Result<OutputFormat, Failure> {
+    to.or_else(|| format_from_extension(output)).ok_or_else(|| {
+        Failure::new(
+            format!("cannot tell the output format of {}", output.display()),
+            "use an extension (.npz, .csv, .pkl, .bvh, .umotion) or pass --to",
+        )
+    })
+}
+
 pub fn format_from_extension(path: &Path) -> Option<OutputFormat> {
     match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
         "npz" => Some(OutputFormat::Npz),
@@ -84,12 +94,7 @@ pub fn run(
     args: &ReadArgs,
 ) -> Outcome {
     check_smooth_secs(smooth_secs)?;
-    let format = to.or_else(|| format_from_extension(output)).ok_or_else(|| {
-        Failure::new(
-            format!("cannot tell the output format of {}", output.display()),
-            "use an extension (.npz, .csv, .pkl, .bvh, .umotion) or pass --to",
-        )
-    })?;
+    let format = output_format(to, output)?;
     let target_fps = match (fps, format) {
         (Some(f), _) => Some(f),
         (None, OutputFormat::Npz) => Some(MJLAB_FPS),

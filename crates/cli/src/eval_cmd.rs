@@ -253,6 +253,12 @@ impl Setup {
         if args.episodes == 0 {
             return Err(Failure::new("--episodes must be at least 1", "e.g. `--episodes 16`"));
         }
+        if let Some(kg) = args.payload_kg.filter(|kg| !(0.0..=1000.0).contains(kg)) {
+            return Err(Failure::new(
+                format!("--payload-kg {kg} is not a mass"),
+                "give kilograms, e.g. `--payload-kg 0.5`",
+            ));
+        }
         let (robot, motion, clips) = load_motion(&source.motion, &source.read_args)?;
         let mut config = source.env_config.clone();
         if args.clean {
@@ -612,9 +618,16 @@ impl Scorer {
                 },
             }
         };
+        // On a terminal only (indicatif draws nothing when stderr is not one).
+        let progress = indicatif::ProgressBar::new((last + 4 - frames.start) as u64).with_style(
+            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
         for _ in frames.start..last + 4 {
             let actions = policy.act(env)?;
             env.step(&actions);
+            progress.inc(1);
+            progress.set_message(format!("{} of {n} trials running", results.iter().filter(|r| r.is_none()).count()));
             for i in 0..n {
                 if results[i].is_some() {
                     continue;
@@ -654,6 +667,7 @@ impl Scorer {
                 break;
             }
         }
+        progress.finish_and_clear();
         Ok(results.into_iter().flatten().collect())
     }
 }

@@ -117,6 +117,13 @@ impl Run {
     pub fn open(path: &Path) -> Result<Self, Failure> {
         let named = named_checkpoint(path)?;
         let path = named.as_deref().unwrap_or(path);
+        if !path.exists() {
+            return Err(Failure::new(
+                format!("{}: no such run folder or file", path.display()),
+                "check the path: give the folder `understudy train MOTION -o RUN_DIR` wrote, one of its \
+                 checkpoints/iter_N folders, or (for eval) a policy.onnx from `understudy export` with its MOTION",
+            ));
+        }
         let (dir, pinned) = match checkpoint_of_run(path) {
             Some((run, iteration)) if !path.join(RUN_FILE).is_file() => {
                 (run.clone(), Some((iteration, path.to_owned())))

@@ -75,11 +75,8 @@ pub fn run(args: RetargetArgs<'_>) -> Outcome {
         None => None,
     };
     let single = files.len() == 1 && !args.output.is_dir() && args.output.extension().is_some();
-    let format = args.to.unwrap_or(if single {
-        convert::format_from_extension(args.output).unwrap_or(OutputFormat::Npz)
-    } else {
-        OutputFormat::Npz
-    });
+    let format =
+        if single { convert::output_format(args.to, args.output)? } else { args.to.unwrap_or(OutputFormat::Npz) };
     if !single {
         std::fs::create_dir_all(args.output).map_err(|e| {
             Failure::new(format!("cannot create {}: {e}", args.output.display()), "choose another -o folder")

@@ -52,6 +52,12 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
             ));
         }
     }
+    if let Some(n) = args.mirror.iter().find(|&&n| n == 0 || n > args.inputs.len()) {
+        return Err(Failure::new(
+            format!("--mirror {n} names no clip: there are {}", args.inputs.len()),
+            format!("clips count from 1 in the order given, so 1 to {}", args.inputs.len()),
+        ));
+    }
     let mut clips = Vec::with_capacity(args.inputs.len());
     let mut robot = None;
     for (i, path) in args.inputs.iter().enumerate() {

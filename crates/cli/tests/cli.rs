@@ -235,11 +235,32 @@ fn errors_name_the_file_and_line_and_give_a_hint() {
     assert!(stderr.contains("bad.csv, line 1: row has 7 columns, expected 36"), "{stderr}");
     let stderr = fails(&["inspect", s(&dir.join("missing.bvh"))]);
     assert!(stderr.contains("missing.bvh"), "{stderr}");
+    // A file that is not there is said to be missing, whatever its format would have been.
+    for missing in ["missing.npz", "missing.umotion", "missing.csv", "missing.pkl"] {
+        let stderr = fails(&["inspect", s(&dir.join(missing))]);
+        assert!(
+            stderr.contains(&format!("{missing}: No such file")) && stderr.contains("hint: check the path"),
+            "{stderr}"
+        );
+    }
+    let stderr = fails(&["export", s(&dir.join("no_run")), "-o", s(&dir.join("p.onnx"))]);
+    assert!(
+        stderr.contains("no_run: no such run folder or file") && stderr.contains("hint: check the path"),
+        "{stderr}"
+    );
+    let stderr = fails(&["eval", s(&dir.join("missing.onnx")), s(&bad_csv)]);
+    assert!(stderr.contains("missing.onnx: no such run folder or file"), "{stderr}");
+    let stderr = fails(&["inspect", s(&dir)]);
+    assert!(stderr.contains("a folder, not a motion file"), "{stderr}");
+    let stderr = fails(&["stitch", s(&bad_csv), s(&bad_csv), "-o", s(&dir.join("s.npz")), "--mirror", "3"]);
+    assert!(stderr.contains("--mirror 3 names no clip: there are 2"), "{stderr}");
     let stderr = fails(&["robot", "show", "--robot", "h1"]);
     assert!(stderr.contains("unknown robot `h1`") && stderr.contains("g1"), "{stderr}");
     let human = understudy_testdata::shared_data().join("mocap/cmu/002_01.bvh");
     let stderr = fails(&["convert", s(&human), "-o", s(&dir.join("x.npz"))]);
     assert!(stderr.contains("retargeting"), "{stderr}");
+    let stderr = fails(&["retarget", s(&human), "-o", s(&dir.join("x.xyz"))]);
+    assert!(stderr.contains("cannot tell the output format of") && !dir.join("x.xyz").exists(), "{stderr}");
     let amass = dir.join("amass.npz");
     python_write_amass(&amass);
     let stderr = fails(&["inspect", s(&amass)]);

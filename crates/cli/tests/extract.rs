@@ -72,6 +72,10 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("clip.mp4: not a video") && stderr.contains("hint:"), "{stderr}");
+    let out = understudy(&["extract", s(&dir.path().join("gone.mp4")), "-o", s(&out_path), "--model", s(&model)]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("gone.mp4: no such file"), "{stderr}");
+    assert!(stderr.contains("hint: check the path"), "{stderr}");
     let out = understudy(&["extract", s(&clip()), "-o", s(&out_path), "--model", s(&fake)]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("cannot load the pose model"), "{stderr}");

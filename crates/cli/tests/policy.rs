@@ -194,6 +194,9 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     let out = understudy(&["eval", s(&second), "--episodes", "1", "--threads", "0"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && stderr.contains("--threads must be at least 1"), "{stderr}");
+    let out = understudy(&["eval", s(&second), "--episodes", "1", "--payload-kg=-0.5"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("--payload-kg -0.5 is not a mass"), "{stderr}");
     // A checkpoint named without the folder's zero padding is the same one; one not kept is an
     // error that lists the kept ones.
     let unpadded = json(&["eval", s(&straight.join("checkpoints/iter_2")), "--episodes", "2", "--json"]);

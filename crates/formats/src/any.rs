@@ -49,6 +49,9 @@ impl Format {
 
 /// Decides a file's format from its extension and, for `.npz`, the arrays it holds.
 pub fn detect(path: &Path) -> Result<Format> {
+    if path.is_dir() {
+        return Err(FormatError::new(path, None, "a folder, not a motion file", "name one motion file inside it"));
+    }
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
     match extension.as_str() {
         "bvh" => Ok(Format::Bvh),
@@ -78,7 +81,11 @@ pub fn detect(path: &Path) -> Result<Format> {
         _ => Err(FormatError::new(
             path,
             None,
-            format!("unknown extension `.{extension}`"),
+            if extension.is_empty() {
+                "no extension to tell its format by".to_owned()
+            } else {
+                format!("unknown extension `.{extension}`")
+            },
             "known: .bvh, .csv (Unitree), .npz (mjlab, AMASS, GVHMR), .pkl (GMR), .umotion (native), .toml (authored keyframes)",
         )),
     }

@@ -26,7 +26,9 @@ pub struct NpzIn {
 
 impl NpzIn {
     pub fn open(path: &Path) -> Result<Self> {
-        let archive = NpzArchive::open(path).map_err(|e| {
+        // A missing or unreadable file is that, not a damaged archive.
+        let file = File::open(path).map_err(|e| FormatError::io(path, &e))?;
+        let archive = NpzArchive::new(BufReader::new(file)).map_err(|e| {
             FormatError::new(
                 path,
                 None,

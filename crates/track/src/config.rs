@@ -147,9 +147,121 @@ impl EnvConfig {
         self
     }
 
-    /// Reads a TOML file; unknown keys are errors.
+    /// Reads a TOML file; unknown keys and values out of their range are errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, TrackError> {
-        toml::from_str(text).map_err(|e| TrackError::Config { origin: origin.to_owned(), message: e.to_string() })
+        let fail = |message: String| TrackError::Config { origin: origin.to_owned(), message };
+        let config: Self = toml::from_str(text).map_err(|e| fail(e.to_string()))?;
+        config.validate().map_err(fail)?;
+        Ok(config)
+    }
+
+    /// Checks every number is one the environment can use; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.decimation == 0 {
+            return Err("`decimation` must be at least 1".into());
+        }
+        let open = f64::INFINITY;
+        let mut ranges: Vec<(String, f64, f64, f64)> = vec![
+            ("episode_secs".into(), self.episode_secs, 1e-3, open),
+            ("contact_force_threshold_n".into(), self.contact_force_threshold_n, 0.0, open),
+            ("sampling.bin_secs".into(), self.sampling.bin_secs, 1e-3, open),
+            ("sampling.alpha".into(), self.sampling.alpha, 1e-12, 1.0),
+            ("sampling.uniform_ratio".into(), self.sampling.uniform_ratio, 0.0, open),
+            ("sampling.kernel_lambda".into(), self.sampling.kernel_lambda, 0.0, 1.0),
+            ("init.joint_pos_rad".into(), self.init.joint_pos_rad, 0.0, open),
+        ];
+        let triples = [
+            ("init.root_pos_m", self.init.root_pos_m),
+            ("init.root_rot_rad", self.init.root_rot_rad),
+            ("init.root_lin_vel", self.init.root_lin_vel),
+            ("init.root_ang_vel", self.init.root_ang_vel),
+        ];
+        for (key, values) in triples {
+            ranges.extend(values.iter().map(|&v| (key.to_owned(), v, 0.0, open)));
+        }
+        let thresholds = [
+            ("termination.anchor_height_m", self.termination.anchor_height_m),
+            ("termination.anchor_tilt", self.termination.anchor_tilt),
+            ("termination.end_effector_height_m", self.termination.end_effector_height_m),
+            ("randomization.joint_offset_rad", self.randomization.joint_offset_rad),
+        ];
+        ranges.extend(thresholds.iter().filter_map(|(key, v)| v.map(|v| (key.to_string(), v, 0.0, open))));
+        let r = &self.randomization;
+        for (key, range, hi) in
+            [("randomization.friction", r.friction, open), ("randomization.restitution", r.restitution, 1.0)]
+        {
+            if let Some([lo, up]) = range {
+                ranges.push((format!("{key}[0]"), lo, 0.0, hi));
+                ranges.push((format!("{key}[1]"), up, lo, hi));
+            }
+        }
+        if let Some(shift) = r.torso_com_m {
+            ranges.extend(shift.iter().map(|&v| ("randomization.torso_com_m".to_owned(), v, 0.0, open)));
+        }
+        if let Some(push) = &r.push {
+            let [lo, up] = push.interval_secs;
+            ranges.push(("randomization.push.interval_secs[0]".into(), lo, 1e-3, open));
+            ranges.push(("randomization.push.interval_secs[1]".into(), up, lo, open));
+            for (key, values) in
+                [("randomization.push.lin_vel", push.lin_vel), ("randomization.push.ang_vel", push.ang_vel)]
+            {
+                ranges.extend(values.iter().map(|&v| (key.to_owned(), v, 0.0, open)));
+            }
+        }
+        for (term, &v) in &self.noise.terms {
+            ranges.push((format!("noise.terms.{term}"), v, 0.0, open));
+        }
+        for payload in &self.payload {
+            ranges.push((format!("payload.mass_kg (on {})", payload.body), payload.mass_kg, 0.0, open));
+        }
+        let sr = &self.seed_reward;
+        for (key, v) in [
+            ("alpha_pose", sr.alpha_pose),
+            ("alpha_velocity", sr.alpha_velocity),
+            ("alpha_end_effector", sr.alpha_end_effector),
+            ("alpha_com", sr.alpha_com),
+        ] {
+            ranges.push((format!("seed_reward.{key}"), v, 0.0, open));
+        }
+        let bm = &self.beyond_mimic_reward;
+        for (key, v) in [
+            ("sigma_anchor_pos_m", bm.sigma_anchor_pos_m),
+            ("sigma_anchor_ori_rad", bm.sigma_anchor_ori_rad),
+            ("sigma_body_pos_m", bm.sigma_body_pos_m),
+            ("sigma_body_ori_rad", bm.sigma_body_ori_rad),
+            ("sigma_body_lin_vel", bm.sigma_body_lin_vel),
+            ("sigma_body_ang_vel", bm.sigma_body_ang_vel),
+        ] {
+            ranges.push((format!("beyond_mimic_reward.{key}"), v, 1e-9, open));
+        }
+        // The weights may take either sign (a penalty is a negative weight); they need only be numbers.
+        let weights = [
+            sr.w_pose,
+            sr.w_velocity,
+            sr.w_end_effector,
+            sr.w_com,
+            sr.w_limit,
+            sr.w_smooth,
+            sr.w_contact,
+            bm.w_anchor_pos,
+            bm.w_anchor_ori,
+            bm.w_body_pos,
+            bm.w_body_ori,
+            bm.w_body_lin_vel,
+            bm.w_body_ang_vel,
+            bm.w_action_rate,
+            bm.w_joint_limit,
+            bm.w_undesired_contacts,
+        ];
+        if weights.iter().any(|w| !w.is_finite()) {
+            return Err("every reward weight must be a finite number".into());
+        }
+        for (key, value, lo, hi) in ranges {
+            if !(lo..=hi).contains(&value) {
+                return Err(format!("`{key}` = {value} is outside [{lo}, {hi}]"));
+            }
+        }
+        Ok(())
     }
 
     pub fn to_toml(&self) -> String {
@@ -502,5 +614,36 @@ mod tests {
     fn unknown_keys_are_errors_naming_the_file() {
         let e = EnvConfig::from_toml("decimations = 4", "mine.toml").unwrap_err();
         assert!(e.to_string().contains("mine.toml") && e.to_string().contains("decimations"), "{e}");
+    }
+
+    #[test]
+    fn values_out_of_range_are_errors_naming_the_key() {
+        for (text, key) in [
+            ("decimation = 0", "`decimation`"),
+            ("episode_secs = -3.0", "`episode_secs` = -3"),
+            ("[sampling]\nuniform_ratio = -1.0", "`sampling.uniform_ratio` = -1"),
+            ("[sampling]\nbin_secs = 0.0", "`sampling.bin_secs` = 0"),
+            ("[sampling]\nalpha = 2.0", "`sampling.alpha` = 2"),
+            ("[sampling]\nalpha = nan", "`sampling.alpha` = NaN"),
+            ("[termination]\nanchor_height_m = -0.25", "`termination.anchor_height_m` = -0.25"),
+            ("[init]\nroot_rot_rad = [0.1, -0.1, 0.2]", "`init.root_rot_rad` = -0.1"),
+            ("[randomization]\nfriction = [1.6, 0.3]", "`randomization.friction[1]` = 0.3 is outside [1.6, inf]"),
+            ("[randomization]\nrestitution = [0.0, 1.5]", "`randomization.restitution[1]` = 1.5"),
+            ("[randomization.push]\ninterval_secs = [0.0, 3.0]", "`randomization.push.interval_secs[0]` = 0"),
+            ("[noise.terms]\njoint_vel = -1.5", "`noise.terms.joint_vel` = -1.5"),
+            ("[[payload]]\nbody = \"right_hand\"\nmass_kg = -0.5", "`payload.mass_kg (on right_hand)` = -0.5"),
+            ("[beyond_mimic_reward]\nsigma_body_pos_m = 0.0", "`beyond_mimic_reward.sigma_body_pos_m` = 0"),
+            ("[seed_reward]\nw_pose = inf", "every reward weight must be a finite number"),
+        ] {
+            let e = EnvConfig::from_toml(text, "mine.toml").unwrap_err().to_string();
+            assert!(e.contains("mine.toml") && e.contains(key), "{text}: {e}");
+        }
+        // Turned-off terms, zero noise and negative penalty weights are fine.
+        let fine = "[termination]\nanchor_tilt = false\n[init]\njoint_pos_rad = 0.0\n\
+                    [beyond_mimic_reward]\nw_action_rate = -0.5\n[sampling]\nuniform_ratio = 0.0";
+        assert!(EnvConfig::from_toml(fine, "mine.toml").is_ok());
+        assert!(
+            EnvConfig::default().validate().is_ok() && EnvConfig::beyond_mimic().without_noise().validate().is_ok()
+        );
     }
 }

@@ -29,6 +29,8 @@ pub enum VisionError {
     #[error("{}: a person is seen on only {found} of {frames} frames, too few to fit a skeleton", path.display())]
     TooFewFrames { path: PathBuf, found: usize, frames: usize },
     #[error("{}: {detail}", path.display())]
+    Unreadable { path: PathBuf, detail: String },
+    #[error("{}: {detail}", path.display())]
     Io { path: PathBuf, detail: String },
     #[error("{0}")]
     Motion(#[from] understudy_motion::MotionError),
@@ -59,6 +61,7 @@ impl VisionError {
             Self::NoPerson { .. } | Self::TooFewFrames { .. } => {
                 "the video needs one person with the whole body in view; check it with --overlay".into()
             }
+            Self::Unreadable { .. } => "check the path, and that the file is readable".into(),
             Self::Io { .. } => "check that the folder exists and is writable".into(),
             Self::Motion(_) => "this is a bug in understudy's skeleton fit; please report it with the video".into(),
         }
@@ -66,6 +69,22 @@ impl VisionError {
 
     pub(crate) fn io(path: &Path, error: impl std::fmt::Display) -> Self {
         Self::Io { path: path.to_path_buf(), detail: error.to_string() }
+    }
+
+    /// An input file (a video, a model) that cannot be read, or is not there.
+    pub(crate) fn unreadable(path: &Path, error: impl std::fmt::Display) -> Self {
+        Self::Unreadable { path: path.to_path_buf(), detail: error.to_string() }
+    }
+
+    /// `Ok` when `path` is a file; otherwise says whether it is missing or a folder.
+    pub(crate) fn require_file(path: &Path) -> Result<()> {
+        if path.is_file() {
+            Ok(())
+        } else if path.is_dir() {
+            Err(Self::unreadable(path, "a folder, not a file"))
+        } else {
+            Err(Self::unreadable(path, "no such file"))
+        }
     }
 }
 

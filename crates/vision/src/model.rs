@@ -141,7 +141,7 @@ impl PoseModel {
         let mut builder = Session::builder().map_err(load)?;
         builder = builder.with_optimization_level(GraphOptimizationLevel::Level3).map_err(load)?;
         builder = builder.with_intra_threads(threads).map_err(load)?;
-        let bytes = std::fs::read(path).map_err(|e| VisionError::io(path, e))?;
+        let bytes = std::fs::read(path).map_err(|e| VisionError::unreadable(path, e))?;
         let session = if understudy_onnx::tflite::is_tflite(&bytes) {
             let onnx = understudy_onnx::tflite_to_onnx(&bytes)
                 .map_err(|e| VisionError::ModelLoad { path: path.to_path_buf(), detail: e.to_string() })?;

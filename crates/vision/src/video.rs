@@ -77,9 +77,7 @@ fn parse_rate(rate: &str) -> Option<f64> {
 
 /// Runs ffprobe on `path`.
 pub fn probe(path: &Path) -> Result<VideoInfo> {
-    if !path.is_file() {
-        return Err(VisionError::io(path, "no such file"));
-    }
+    VisionError::require_file(path)?;
     let output = Command::new("ffprobe")
         .args(["-v", "error", "-select_streams", "v:0", "-show_streams", "-show_format", "-of", "json"])
         .arg(path)
@@ -174,9 +172,7 @@ pub fn open_planned(
     max_side: u32,
     threads: usize,
 ) -> Result<(VideoInfo, DecodePlan, FrameReader)> {
-    if !path.is_file() {
-        return Err(VisionError::io(path, "no such file"));
-    }
+    VisionError::require_file(path)?;
     // The plan of any video at least `fps` fast, as ffmpeg expressions of the input's size (the
     // same rounding as `DecodePlan::new`).
     let side = max_side.max(64);
