@@ -623,11 +623,17 @@ impl Scorer {
             indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  eta {eta}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
+        let mut shown = usize::MAX;
         for _ in frames.start..last + 4 {
             let actions = policy.act(env)?;
             env.step(&actions);
             progress.inc(1);
-            progress.set_message(format!("{} of {n} trials running", results.iter().filter(|r| r.is_none()).count()));
+            let running = results.iter().filter(|r| r.is_none()).count();
+            if running != shown {
+                // A new message only when the count changes: no string per step.
+                shown = running;
+                progress.set_message(format!("{running} of {n} trials running"));
+            }
             for i in 0..n {
                 if results[i].is_some() {
                     continue;

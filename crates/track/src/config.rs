@@ -215,25 +215,20 @@ impl EnvConfig {
             ranges.push((format!("payload.mass_kg (on {})", payload.body), payload.mass_kg, 0.0, open));
         }
         let sr = &self.seed_reward;
-        for (key, v) in [
-            ("alpha_pose", sr.alpha_pose),
-            ("alpha_velocity", sr.alpha_velocity),
-            ("alpha_end_effector", sr.alpha_end_effector),
-            ("alpha_com", sr.alpha_com),
-        ] {
-            ranges.push((format!("seed_reward.{key}"), v, 0.0, open));
-        }
         let bm = &self.beyond_mimic_reward;
-        for (key, v) in [
-            ("sigma_anchor_pos_m", bm.sigma_anchor_pos_m),
-            ("sigma_anchor_ori_rad", bm.sigma_anchor_ori_rad),
-            ("sigma_body_pos_m", bm.sigma_body_pos_m),
-            ("sigma_body_ori_rad", bm.sigma_body_ori_rad),
-            ("sigma_body_lin_vel", bm.sigma_body_lin_vel),
-            ("sigma_body_ang_vel", bm.sigma_body_ang_vel),
-        ] {
-            ranges.push((format!("beyond_mimic_reward.{key}"), v, 1e-9, open));
-        }
+        let scales = [
+            ("seed_reward.alpha_pose", sr.alpha_pose, 0.0),
+            ("seed_reward.alpha_velocity", sr.alpha_velocity, 0.0),
+            ("seed_reward.alpha_end_effector", sr.alpha_end_effector, 0.0),
+            ("seed_reward.alpha_com", sr.alpha_com, 0.0),
+            ("beyond_mimic_reward.sigma_anchor_pos_m", bm.sigma_anchor_pos_m, 1e-9),
+            ("beyond_mimic_reward.sigma_anchor_ori_rad", bm.sigma_anchor_ori_rad, 1e-9),
+            ("beyond_mimic_reward.sigma_body_pos_m", bm.sigma_body_pos_m, 1e-9),
+            ("beyond_mimic_reward.sigma_body_ori_rad", bm.sigma_body_ori_rad, 1e-9),
+            ("beyond_mimic_reward.sigma_body_lin_vel", bm.sigma_body_lin_vel, 1e-9),
+            ("beyond_mimic_reward.sigma_body_ang_vel", bm.sigma_body_ang_vel, 1e-9),
+        ];
+        ranges.extend(scales.iter().map(|&(key, v, lo)| (key.to_owned(), v, lo, open)));
         // The weights may take either sign (a penalty is a negative weight); they need only be numbers.
         let weights = [
             sr.w_pose,
