@@ -119,6 +119,9 @@ pub struct EpisodeResult {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub end_effector: Option<String>,
     pub errors: Errors,
+    /// Each body's anchored error over the episode's steps, in the robot's body order.
+    #[serde(skip)]
+    pub anchored_per_body: Vec<f64>,
 }
 
 /// The task's end effectors' roles, in its order: hands, then feet.
@@ -136,6 +139,11 @@ pub struct EvalReport {
     pub success_rate: f64,
     pub errors: Errors,
     pub per_episode: Vec<EpisodeResult>,
+    /// Each body's anchored error, averaged as [`Errors`] are, in the robot's body order: where
+    /// the error sits (a stance wider than the reference's shows in the feet).
+    pub anchored_per_body: Vec<BodyError>,
+    /// The anchored errors frame by frame, over the trials still running at each.
+    pub over_time: OverTime,
     /// For a stitched sequence: each segment (clip or transition) on its own, the trials starting
     /// at its first frame and succeeding when they reach its last.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -144,6 +152,63 @@ pub struct EvalReport {
     pub trace: Option<understudy_report::JointTrace>,
     #[serde(skip)]
     pub first: FirstEpisode,
+}
+
+/// One body's anchored position error.
+#[derive(Debug, Clone, Serialize)]
+pub struct BodyError {
+    pub body: String,
+    pub anchored_m: f64,
+}
+
+/// The anchored body errors at each reference frame from `start_frame`, averaged over the trials
+/// still running there (every trial starts at `start_frame − 1`; the vectors end with the last
+/// frame a trial reached).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct OverTime {
+    /// Seconds per frame.
+    pub dt: f64,
+    pub start_frame: usize,
+    pub trials: Vec<usize>,
+    pub anchored_body_pos_m: Vec<f64>,
+    pub anchored_upper_body_pos_m: Vec<f64>,
+    pub anchored_lower_body_pos_m: Vec<f64>,
+}
+
+impl OverTime {
+    fn new(dt: f64, start_frame: usize) -> Self {
+        Self { dt, start_frame, ..Self::default() }
+    }
+
+    /// Adds one trial's anchored errors (all, upper, lower) at `frame`.
+    fn add(&mut self, frame: usize, anchored: [f64; 3]) {
+        let Some(k) = frame.checked_sub(self.start_frame) else { return };
+        if k >= self.trials.len() {
+            self.trials.resize(k + 1, 0);
+            for v in [
+                &mut self.anchored_body_pos_m,
+                &mut self.anchored_upper_body_pos_m,
+                &mut self.anchored_lower_body_pos_m,
+            ] {
+                v.resize(k + 1, 0.0);
+            }
+        }
+        self.trials[k] += 1;
+        self.anchored_body_pos_m[k] += anchored[0];
+        self.anchored_upper_body_pos_m[k] += anchored[1];
+        self.anchored_lower_body_pos_m[k] += anchored[2];
+    }
+
+    /// The sums made means.
+    fn finish(mut self) -> Self {
+        for (k, &n) in self.trials.iter().enumerate() {
+            let n = n.max(1) as f64;
+            self.anchored_body_pos_m[k] /= n;
+            self.anchored_upper_body_pos_m[k] /= n;
+            self.anchored_lower_body_pos_m[k] /= n;
+        }
+        self
+    }
 }
 
 /// One segment of a sequence, evaluated from its first frame to its last.
@@ -208,7 +273,7 @@ impl FirstEpisode {
     }
 }
 
-#[derive(Default, Clone, Copy)]
+#[derive(Default, Clone)]
 struct Sums {
     all: f64,
     upper: f64,
@@ -216,6 +281,7 @@ struct Sums {
     joints: f64,
     ee: f64,
     anchored: [f64; 3],
+    anchored_per_body: Vec<f64>,
     steps: usize,
 }
 
@@ -313,14 +379,22 @@ fn evaluate_with(args: &EvalArgs<'_>, source: Source, setup: &Setup) -> Result<E
             .collect(),
         ..FirstEpisode::default()
     };
-    let per_episode = scorer.trials(&mut env, &mut policy, &reference, 0..reference.frames(), Some(&mut first))?;
+    let mut over_time = OverTime::new(first.dt, 1);
+    let per_episode = scorer.trials(
+        &mut env,
+        &mut policy,
+        &reference,
+        0..reference.frames(),
+        Some(&mut first),
+        Some(&mut over_time),
+    )?;
     // A sequence's segments, each from its own first frame (the trials above mostly end in the first).
     let per_segment: Vec<SegmentResult> = if args.segments && reference.clips().len() > 1 {
         reference
             .clips()
             .iter()
             .map(|clip| {
-                let results = scorer.trials(&mut env, &mut policy, &reference, clip.start..clip.end, None)?;
+                let results = scorer.trials(&mut env, &mut policy, &reference, clip.start..clip.end, None, None)?;
                 let n = results.len().max(1) as f64;
                 Ok(SegmentResult {
                     name: clip.name.clone(),
@@ -384,6 +458,8 @@ fn evaluate_with(args: &EvalArgs<'_>, source: Source, setup: &Setup) -> Result<E
         seed: config.seed,
         success_rate: per_episode.iter().filter(|e| e.success).count() as f64 / count,
         errors: mean_errors(&per_episode),
+        anchored_per_body: per_body_means(robot.body_names(), &per_episode),
+        over_time: over_time.finish(),
         per_episode,
         per_segment,
         trace,
@@ -410,6 +486,31 @@ fn mean_errors(episodes: &[EpisodeResult]) -> Errors {
         anchored_upper_body_pos_m: mean(|e| e.anchored_upper_body_pos_m),
         anchored_lower_body_pos_m: mean(|e| e.anchored_lower_body_pos_m),
     }
+}
+
+/// Each body's anchored error, the mean over the episodes of each episode's mean.
+fn per_body_means(names: &[String], episodes: &[EpisodeResult]) -> Vec<BodyError> {
+    let n = episodes.len().max(1) as f64;
+    names
+        .iter()
+        .enumerate()
+        .map(|(b, name)| BodyError {
+            body: name.clone(),
+            anchored_m: episodes.iter().filter_map(|e| e.anchored_per_body.get(b)).sum::<f64>() / n,
+        })
+        .collect()
+}
+
+/// The `count` bodies with the largest anchored error, largest first: "left ankle roll 0.155 m, …".
+fn largest_body_errors(bodies: &[BodyError], count: usize) -> String {
+    let mut ranked: Vec<&BodyError> = bodies.iter().collect();
+    ranked.sort_by(|a, b| b.anchored_m.total_cmp(&a.anchored_m));
+    ranked
+        .iter()
+        .take(count)
+        .map(|b| format!("{} {:.3} m", b.body.trim_end_matches("_link").replace('_', " "), b.anchored_m))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// What is evaluated: a run folder's checkpoint, or an exported policy with the motion it tracks.
@@ -554,21 +655,27 @@ impl Scorer {
     }
 
     /// Adds one step's errors: the robot's bodies and joints (`qpos`, MuJoCo layout) against the
-    /// reference's at the same frame.
-    fn add_step(&self, s: &mut Sums, robot: Bodies<'_>, target: Bodies<'_>, qpos: &[f64], joints: &[f64]) {
+    /// reference's at the same frame. Returns the step's anchored errors (all, upper, lower body).
+    fn add_step(&self, s: &mut Sums, robot: Bodies<'_>, target: Bodies<'_>, qpos: &[f64], joints: &[f64]) -> [f64; 3] {
         let share = |b: usize| if self.is_lower[b] { self.lower_count } else { self.upper_count } as f64;
+        s.anchored_per_body.resize(self.body_count, 0.0);
+        let mut step = [0.0; 3];
         for (b, (p, q)) in robot.pos.iter().zip(target.pos).enumerate() {
             let d = (p - q).norm();
             s.all += d / self.body_count as f64;
             let anchored = (p - reanchor(target, robot, self.anchor, b).0).norm();
-            s.anchored[0] += anchored / self.body_count as f64;
+            s.anchored_per_body[b] += anchored;
+            step[0] += anchored / self.body_count as f64;
             if self.is_lower[b] {
                 s.lower += d / share(b);
-                s.anchored[2] += anchored / share(b);
+                step[2] += anchored / share(b);
             } else {
                 s.upper += d / share(b);
-                s.anchored[1] += anchored / share(b);
+                step[1] += anchored / share(b);
             }
+        }
+        for (sum, e) in s.anchored.iter_mut().zip(step) {
+            *sum += e;
         }
         for &e in &self.end_effectors {
             s.ee += (robot.pos[e] - target.pos[e]).norm() / self.end_effectors.len() as f64;
@@ -576,12 +683,13 @@ impl Scorer {
         s.joints += self.qpos_index.iter().zip(joints).map(|(&k, &q)| (qpos[k] - q).abs()).sum::<f64>()
             / joints.len().max(1) as f64;
         s.steps += 1;
+        step
     }
 
     /// One trial per instance from reference frame `frames.start`, with the deterministic policy,
-    /// until a failure or frame `frames.end − 1` (success). `first` records instance 0 step by step.
-    /// A fresh environment's instances already start at frame 0; any other start resets them
-    /// (drawing new start noise).
+    /// until a failure or frame `frames.end − 1` (success). `first` records instance 0 step by step,
+    /// `over_time` every trial's anchored errors frame by frame. A fresh environment's instances
+    /// already start at frame 0; any other start resets them (drawing new start noise).
     fn trials(
         &self,
         env: &mut crate::policy_run::TrackingTask,
@@ -589,6 +697,7 @@ impl Scorer {
         reference: &TrackingReference,
         frames: std::ops::Range<usize>,
         mut first: Option<&mut FirstEpisode>,
+        mut over_time: Option<&mut OverTime>,
     ) -> Result<Vec<EpisodeResult>, Failure> {
         let n = env.num_envs();
         if frames.start > 0 || (0..n).any(|i| env.env.frame(i) != 0) {
@@ -616,6 +725,7 @@ impl Scorer {
                     anchored_upper_body_pos_m: s.anchored[1] / k,
                     anchored_lower_body_pos_m: s.anchored[2] / k,
                 },
+                anchored_per_body: s.anchored_per_body.iter().map(|e| e / k).collect(),
             }
         };
         // On a terminal only (indicatif draws nothing when stderr is not one).
@@ -653,7 +763,10 @@ impl Scorer {
                 let actual = env.env.body_positions(i);
                 let qpos = env.env.qpos(i);
                 let joints = reference.joint_pos(frame);
-                self.add_step(&mut sums[i], env.env.bodies(i), target, qpos, joints);
+                let step = self.add_step(&mut sums[i], env.env.bodies(i), target, qpos, joints);
+                if let Some(over_time) = over_time.as_deref_mut() {
+                    over_time.add(frame, step);
+                }
                 if let (0, Some(first)) = (i, first.as_deref_mut()) {
                     first.root_pos.push(Vec3::new(qpos[0], qpos[1], qpos[2]));
                     first
@@ -887,6 +1000,7 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
         report.errors.anchored_upper_body_pos_m,
         report.errors.anchored_lower_body_pos_m
     );
+    println!("    largest              {}", largest_body_errors(&report.anchored_per_body, 3));
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
     println!("  ended                  {}", endings(&report.per_episode));
@@ -949,7 +1063,8 @@ mod tests {
         let errors = |yaw: f64, shift: Vec3| {
             let body = moved(&reference, 0, scorer.anchor, yaw, shift);
             let mut s = Sums::default();
-            scorer.add_step(&mut s, body.view(), reference.bodies(0), &qpos, &joints);
+            let step = scorer.add_step(&mut s, body.view(), reference.bodies(0), &qpos, &joints);
+            assert_eq!(step, s.anchored);
             (s.all, s.anchored)
         };
         // Walked off 0.36 m and turned half a radian: all of the world error, none of the anchored.

@@ -1,13 +1,14 @@
 //! The evaluation's figures, as the seed paper draws them: upper- and lower-body joint positions
 //! (reference against executed), wrist and ankle heights, joint torques with and without a
-//! payload, and the error bars of the tracking errors over the episodes. PNG files in one folder.
+//! payload, the error bars of the tracking errors over the episodes, and the anchored error along
+//! the clip (where in it the error sits). PNG files in one folder.
 
 use std::path::{Path, PathBuf};
 
 use understudy_formats::atomic::write_atomically;
 use understudy_report::{ErrorBarItem, FigureError, Line, Panel, error_bars, png, small_multiples};
 
-use crate::eval_cmd::{Errors, EvalReport, FirstEpisode};
+use crate::eval_cmd::{Errors, EvalReport, FirstEpisode, OverTime};
 use crate::failure::{Failure, Outcome};
 
 /// Joints drawn per joint figure.
@@ -18,8 +19,9 @@ pub const JOINTS_LOWER: &str = "joints_lower.png";
 pub const HEIGHTS: &str = "hands_feet_height.png";
 pub const TORQUES: &str = "torques.png";
 pub const ERRORS: &str = "errors.png";
+pub const OVER_TIME: &str = "errors_over_time.png";
 /// Every figure [`write`] draws.
-pub const FILES: [&str; 5] = [JOINTS_UPPER, JOINTS_LOWER, HEIGHTS, TORQUES, ERRORS];
+pub const FILES: [&str; 6] = [JOINTS_UPPER, JOINTS_LOWER, HEIGHTS, TORQUES, ERRORS, OVER_TIME];
 
 /// Writes every figure of `report` into `dir`; `unloaded` is the same policy's first episode
 /// without the payload, when `report` carried one. Returns the files written.
@@ -36,6 +38,7 @@ pub fn write(dir: &Path, report: &EvalReport, unloaded: Option<&FirstEpisode>) -
         (HEIGHTS, heights(first)),
         (TORQUES, torques(first, report.payload_kg, unloaded)),
         (ERRORS, errors(report)),
+        (OVER_TIME, over_time(report)),
     ];
     let mut written = Vec::new();
     for (name, svg) in figures {
@@ -166,4 +169,33 @@ fn errors(report: &EvalReport) -> Result<String, FigureError> {
         if report.per_segment.is_empty() { "" } else { "; segments from their own starts" }
     );
     error_bars(&caption, "m", &items)
+}
+
+/// The anchored body error along the clip (all bodies, upper, lower), the mean over the trials
+/// still running at each frame.
+fn over_time(report: &EvalReport) -> Result<String, FigureError> {
+    let o = &report.over_time;
+    let line = |values: &[f64]| {
+        let t0 = o.start_frame as f64 * o.dt;
+        let mut points: Vec<(f64, f64)> = values.iter().enumerate().map(|(k, &e)| (t0 + k as f64 * o.dt, e)).collect();
+        if points.is_empty() {
+            // Every trial ended on its first step: nothing to draw but the start.
+            points.push((t0, 0.0));
+        }
+        Line { name: "mean over the running trials".to_owned(), points }
+    };
+    let panel =
+        |title: &str, values: fn(&OverTime) -> &[f64]| Panel { title: title.to_owned(), lines: vec![line(values(o))] };
+    let panels = [
+        panel("all bodies", |o| &o.anchored_body_pos_m),
+        panel("upper body", |o| &o.anchored_upper_body_pos_m),
+        panel("lower body", |o| &o.anchored_lower_body_pos_m),
+    ];
+    let reached = report.per_episode.iter().filter(|e| e.success).count();
+    let caption = format!(
+        "anchored body position error along the clip, mean over the trials still running ({} of {} reach the end)",
+        reached,
+        report.per_episode.len()
+    );
+    small_multiples(&caption, "time (s)", "m", 3, &panels)
 }

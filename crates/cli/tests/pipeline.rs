@@ -141,6 +141,7 @@ fn a_run_keeps_the_plausible_clips_and_says_why_it_dropped_the_other() {
         "wave/figures/hands_feet_height.png",
         "wave/figures/torques.png",
         "wave/figures/errors.png",
+        "wave/figures/errors_over_time.png",
         "squat/policy.onnx",
     ] {
         assert!(run.join("tasks").join(file).is_file(), "{file} missing:\n{stdout}");

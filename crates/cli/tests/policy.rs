@@ -362,6 +362,22 @@ fn train_resume_export_and_eval_a_tracking_policy() {
         assert!(value.is_finite() && value > 0.0 && value < 2.0, "{key} = {value}");
     }
 
+    // Where the error sits: per body (their mean is the anchored error), and frame by frame (the
+    // trials' steps, each counted once).
+    let per_body = report["anchored_per_body"].as_array().unwrap();
+    assert!(per_body.len() > 20, "{per_body:?}");
+    let body_mean = per_body.iter().map(|b| b["anchored_m"].as_f64().unwrap()).sum::<f64>() / per_body.len() as f64;
+    let anchored = report["errors"]["anchored_body_pos_m"].as_f64().unwrap();
+    assert!((body_mean - anchored).abs() < 1e-9, "{body_mean} against {anchored}");
+    let over_time = &report["over_time"];
+    let trials: Vec<u64> = over_time["trials"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    let steps: u64 = report["per_episode"].as_array().unwrap().iter().map(|e| e["steps"].as_u64().unwrap() - 1).sum();
+    assert_eq!(trials.iter().sum::<u64>(), steps);
+    assert!(trials.windows(2).all(|w| w[0] >= w[1]) && trials[0] <= 2, "{trials:?}");
+    assert_eq!(over_time["anchored_lower_body_pos_m"].as_array().unwrap().len(), trials.len());
+    let text = ok(&["eval", s(&run), "--episodes", "2"]);
+    assert!(text.lines().any(|l| l.trim().starts_with("largest") && l.matches(" m").count() == 3), "{text}");
+
     // Each trial's ending, and in the text a tally of them that covers every trial.
     for episode in report["per_episode"].as_array().unwrap() {
         let end = episode["end"].as_str().unwrap();
@@ -400,6 +416,7 @@ fn train_resume_export_and_eval_a_tracking_policy() {
     assert_eq!(png_size(&plots.join("torques.png")), (2240, 1056));
     assert_eq!(png_size(&plots.join("hands_feet_height.png")), (1520, 1056));
     assert_eq!(png_size(&plots.join("errors.png")), (1440, 640));
+    assert_eq!(png_size(&plots.join("errors_over_time.png")), (2240, 576));
 
     let recording = dir.path().join("eval.rrd");
     let out = understudy(&["eval", s(&run), "--episodes", "1", "--recording", s(&recording)]);
