@@ -654,11 +654,15 @@ impl Scorer {
         }
     }
 
+    /// Empty sums for one trial, sized for the task's bodies.
+    fn sums(&self) -> Sums {
+        Sums { anchored_per_body: vec![0.0; self.body_count], ..Sums::default() }
+    }
+
     /// Adds one step's errors: the robot's bodies and joints (`qpos`, MuJoCo layout) against the
     /// reference's at the same frame. Returns the step's anchored errors (all, upper, lower body).
     fn add_step(&self, s: &mut Sums, robot: Bodies<'_>, target: Bodies<'_>, qpos: &[f64], joints: &[f64]) -> [f64; 3] {
         let share = |b: usize| if self.is_lower[b] { self.lower_count } else { self.upper_count } as f64;
-        s.anchored_per_body.resize(self.body_count, 0.0);
         let mut step = [0.0; 3];
         for (b, (p, q)) in robot.pos.iter().zip(target.pos).enumerate() {
             let d = (p - q).norm();
@@ -706,7 +710,7 @@ impl Scorer {
             }
         }
         let last = frames.end.min(reference.frames()) - 1;
-        let mut sums = vec![Sums::default(); n];
+        let mut sums = vec![self.sums(); n];
         let mut results: Vec<Option<EpisodeResult>> = vec![None; n];
         let finish = |s: &Sums, end: Ending, end_effector: Option<String>| {
             let k = s.steps.max(1) as f64;
@@ -1062,7 +1066,7 @@ mod tests {
         let joints: Vec<f64> = scorer.qpos_index.iter().map(|&k| qpos[k]).collect();
         let errors = |yaw: f64, shift: Vec3| {
             let body = moved(&reference, 0, scorer.anchor, yaw, shift);
-            let mut s = Sums::default();
+            let mut s = scorer.sums();
             let step = scorer.add_step(&mut s, body.view(), reference.bodies(0), &qpos, &joints);
             assert_eq!(step, s.anchored);
             (s.all, s.anchored)
