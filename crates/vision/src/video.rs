@@ -5,9 +5,10 @@
 //!
 //! Each ffmpeg-library process takes about 0.1 s to start (Debian's ffmpeg loads some 200 shared
 //! libraries), so [`open_planned`] runs ffprobe and the decoder side by side: the decoder is
-//! started on the plan that holds for any video at least as fast as the asked rate, its YUV frames
-//! come in a YUV4MPEG2 stream whose header states their size and rate, and it is kept only if that
-//! header matches the plan made from the probe.
+//! started on the plan written as ffmpeg expressions of the input (the rate capped at the source's
+//! `source_fps`, the size fitted to the long side), its YUV frames come in a YUV4MPEG2 stream whose
+//! header states their size and rate, and it is kept if that header matches the plan made from the
+//! probe: for any constant-rate video, slower than the asked rate (a 24 fps generated clip) or not.
 
 use std::io::{BufRead, Read};
 use std::path::{Path, PathBuf};
@@ -164,8 +165,9 @@ impl DecodePlan {
 
 /// Probes `path` and starts decoding it at the same time (see the module's notes): the stream's
 /// facts, the plan for `fps` and `max_side`, and YUV frames on that plan from `threads` decoder
-/// threads. A video slower than `fps`, or one whose decoder disagrees with the probe, costs a second
-/// decoder start; none is ever read on a plan other than the returned one.
+/// threads. Only a decoder that disagrees with the probe (a variable-rate video whose guessed rate
+/// is not its average) costs a second decoder start ([`FrameReader::started_after_probe`]); none
+/// is ever read on a plan other than the returned one.
 pub fn open_planned(
     path: &Path,
     fps: f64,
@@ -173,26 +175,24 @@ pub fn open_planned(
     threads: usize,
 ) -> Result<(VideoInfo, DecodePlan, FrameReader)> {
     VisionError::require_file(path)?;
-    // The plan of any video at least `fps` fast, as ffmpeg expressions of the input's size (the
-    // same rounding as `DecodePlan::new`).
+    // The plan as ffmpeg expressions of the input's rate and size (the same cap and rounding as
+    // `DecodePlan::new`).
     let side = max_side.max(64);
     let fitted =
         |dim: &str| format!("if(gt(max(iw\\,ih)\\,{side})\\,max(2\\,2*round({dim}*{side}/max(iw\\,ih)/2))\\,{dim})");
-    let filter = format!("fps={fps},scale=w={}:h={}:flags=area", fitted("iw"), fitted("ih"));
+    let filter = format!("fps=fps=min(source_fps\\,{fps}),scale=w={}:h={}:flags=area", fitted("iw"), fitted("ih"));
     let speculative = FrameReader::spawn(path, &filter, Stream::Y4m, threads);
     let info = probe(path)?;
     let plan = DecodePlan::new(&info, fps, max_side);
-    if (plan.fps - fps).abs() <= 1e-9 * fps {
-        let mut reader = speculative?;
-        // No header: ffmpeg wrote no frame; the reader reports why on its first read.
-        if reader.header().is_none_or(|header| header.matches(&plan)) {
-            return Ok((info, plan, reader));
-        }
-    } else {
-        // Stopped before the second decoder starts, so the two do not share the cores.
-        drop(speculative);
+    let mut reader = speculative?;
+    // No header: ffmpeg wrote no frame; the reader reports why on its first read.
+    if reader.header().is_none_or(|header| header.matches(&plan)) {
+        return Ok((info, plan, reader));
     }
-    let reader = FrameReader::open(path, &plan, PixelFormat::Yuv420p, threads)?;
+    // Stopped before the second decoder starts, so the two do not share the cores.
+    drop(reader);
+    let mut reader = FrameReader::open(path, &plan, PixelFormat::Yuv420p, threads)?;
+    reader.after_probe = true;
     Ok((info, plan, reader))
 }
 
@@ -252,6 +252,8 @@ pub struct FrameReader {
     stderr: Option<JoinHandle<String>>,
     delivered: usize,
     finished: bool,
+    /// Started on the probe's plan because the one started beside the probe disagreed with it.
+    after_probe: bool,
 }
 
 impl FrameReader {
@@ -308,6 +310,7 @@ impl FrameReader {
             stderr: Some(stderr),
             delivered: 0,
             finished: false,
+            after_probe: false,
         })
     }
 
@@ -341,6 +344,12 @@ impl FrameReader {
     /// `None` for bare frames, or when the stream ended or failed before one.
     fn header(&mut self) -> Option<Y4mHeader> {
         self.header.take()?.recv().ok()
+    }
+
+    /// Whether [`open_planned`] had to start this decoder after the probe, the one started beside
+    /// it having disagreed with the probe's plan (a second ffmpeg start, about 0.1 s).
+    pub fn started_after_probe(&self) -> bool {
+        self.after_probe
     }
 
     /// Hands a frame's buffer back for a later frame to be read into.

@@ -1,5 +1,6 @@
 //! Decoding: the probe and the speculatively started decoder agree with decoding on the probe's
-//! plan, frame for frame, on a video faster than the asked rate, one slower, and one scaled down.
+//! plan, frame for frame, on a video faster than the asked rate, slower ones, and one scaled down,
+//! and the decoder started beside the probe is the one kept (no second ffmpeg start).
 
 use std::path::Path;
 use std::process::Command;
@@ -16,6 +17,7 @@ fn frames(mut reader: FrameReader) -> Vec<Vec<u8>> {
 
 fn agrees_with_the_probes_plan(video: &Path, fps: f64, max_side: u32) -> DecodePlan {
     let (info, plan, reader) = open_planned(video, fps, max_side, 1).unwrap();
+    assert!(!reader.started_after_probe(), "{}: a second decoder was started", video.display());
     assert_eq!(info, probe(video).unwrap());
     assert_eq!(plan, DecodePlan::new(&info, fps, max_side));
     let got = frames(reader);
@@ -38,7 +40,7 @@ fn a_faster_video_is_decoded_on_the_plan_while_it_is_probed() {
 }
 
 #[test]
-fn a_slower_or_odd_sized_video_falls_back_to_the_probes_plan() {
+fn a_slower_or_odd_sized_video_is_decoded_on_the_probes_plan_by_the_first_decoder() {
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("slow.mp4");
     let status = Command::new("ffmpeg")
@@ -47,9 +49,16 @@ fn a_slower_or_odd_sized_video_falls_back_to_the_probes_plan() {
         .status()
         .unwrap();
     assert!(status.success());
-    // 12 fps is slower than asked: the speculative decoder's 30 fps would repeat frames.
+    // 12 fps is slower than asked: the decoder keeps the source's rate rather than repeat frames.
     let plan = agrees_with_the_probes_plan(&video, 30.0, 1920);
     assert_eq!((plan.width, plan.height, plan.fps), (322, 242, 12.0));
     let scaled = agrees_with_the_probes_plan(&video, 6.0, 161);
     assert_eq!((scaled.width, scaled.height, scaled.fps), (162, 122, 6.0));
+}
+
+#[test]
+fn a_real_five_fps_clip_keeps_its_rate_on_the_first_decoder() {
+    let video = understudy_testdata::shared_data().join("video/mmpose_demo.mp4");
+    let plan = agrees_with_the_probes_plan(&video, 30.0, 1920);
+    assert_eq!((plan.width, plan.height, plan.fps), (960, 540, 5.0));
 }
