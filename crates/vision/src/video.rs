@@ -176,11 +176,13 @@ pub fn open_planned(
 ) -> Result<(VideoInfo, DecodePlan, FrameReader)> {
     VisionError::require_file(path)?;
     // The plan as ffmpeg expressions of the input's rate and size (the same cap and rounding as
-    // `DecodePlan::new`).
+    // `DecodePlan::new`). A stream whose rate ffmpeg does not know (`source_fps` NaN or 0) gets the
+    // asked rate, as before there was a cap; the probe's plan then decides.
     let side = max_side.max(64);
     let fitted =
         |dim: &str| format!("if(gt(max(iw\\,ih)\\,{side})\\,max(2\\,2*round({dim}*{side}/max(iw\\,ih)/2))\\,{dim})");
-    let filter = format!("fps=fps=min(source_fps\\,{fps}),scale=w={}:h={}:flags=area", fitted("iw"), fitted("ih"));
+    let rate = format!("if(gt(source_fps\\,0)\\,min(source_fps\\,{fps})\\,{fps})");
+    let filter = format!("fps=fps={rate},scale=w={}:h={}:flags=area", fitted("iw"), fitted("ih"));
     let speculative = FrameReader::spawn(path, &filter, Stream::Y4m, threads);
     let info = probe(path)?;
     let plan = DecodePlan::new(&info, fps, max_side);
