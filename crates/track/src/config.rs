@@ -227,6 +227,7 @@ impl EnvConfig {
             ("beyond_mimic_reward.sigma_body_ori_rad", bm.sigma_body_ori_rad, 1e-9),
             ("beyond_mimic_reward.sigma_body_lin_vel", bm.sigma_body_lin_vel, 1e-9),
             ("beyond_mimic_reward.sigma_body_ang_vel", bm.sigma_body_ang_vel, 1e-9),
+            ("beyond_mimic_reward.sigma_body_pos_fine_m", bm.sigma_body_pos_fine_m, 1e-9),
         ];
         ranges.extend(scales.iter().map(|&(key, v, lo)| (key.to_owned(), v, lo, open)));
         // The weights may take either sign (a penalty is a negative weight); they need only be numbers.
@@ -247,6 +248,7 @@ impl EnvConfig {
             bm.w_action_rate,
             bm.w_joint_limit,
             bm.w_undesired_contacts,
+            bm.w_body_pos_fine,
         ];
         if weights.iter().any(|w| !w.is_finite()) {
             return Err("every reward weight must be a finite number".into());
@@ -320,6 +322,12 @@ pub struct BeyondMimicReward {
     pub w_action_rate: f64,
     pub w_joint_limit: f64,
     pub w_undesired_contacts: f64,
+    /// A second body-position term, the same error under a narrower kernel (not BeyondMimic's: off
+    /// by default). BeyondMimic's σ 0.3 m pays almost nothing for the last centimetres (a body 5 cm
+    /// off still earns 97 % of the term), while a narrower σ alone leaves no slope to a start
+    /// 20–30 cm off; the two together keep both.
+    pub w_body_pos_fine: f64,
+    pub sigma_body_pos_fine_m: f64,
     /// Multiply the weighted sum by the control step (mjlab: yes).
     pub scale_by_dt: bool,
 }
@@ -344,6 +352,8 @@ impl Default for BeyondMimicReward {
             w_action_rate: -0.1,
             w_joint_limit: -10.0,
             w_undesired_contacts: -0.1,
+            w_body_pos_fine: 0.0,
+            sigma_body_pos_fine_m: 0.1,
             scale_by_dt: true,
         }
     }
@@ -628,6 +638,10 @@ mod tests {
             ("[noise.terms]\njoint_vel = -1.5", "`noise.terms.joint_vel` = -1.5"),
             ("[[payload]]\nbody = \"right_hand\"\nmass_kg = -0.5", "`payload.mass_kg (on right_hand)` = -0.5"),
             ("[beyond_mimic_reward]\nsigma_body_pos_m = 0.0", "`beyond_mimic_reward.sigma_body_pos_m` = 0"),
+            (
+                "[beyond_mimic_reward]\nsigma_body_pos_fine_m = -0.1",
+                "`beyond_mimic_reward.sigma_body_pos_fine_m` = -0.1",
+            ),
             ("[seed_reward]\nw_pose = inf", "every reward weight must be a finite number"),
         ] {
             let e = EnvConfig::from_toml(text, "mine.toml").unwrap_err().to_string();

@@ -75,8 +75,9 @@ pub fn seed_reward(
     }
 }
 
-/// Names of [`beyond_mimic_reward`]'s terms.
-pub const BEYOND_MIMIC_TERMS: [&str; 9] = [
+/// Names of [`beyond_mimic_reward`]'s terms (BeyondMimic's nine, then understudy's optional
+/// narrower body-position term, last so the nine keep their places).
+pub const BEYOND_MIMIC_TERMS: [&str; 10] = [
     "anchor_pos",
     "anchor_ori",
     "body_pos",
@@ -86,12 +87,14 @@ pub const BEYOND_MIMIC_TERMS: [&str; 9] = [
     "action_rate",
     "joint_limit",
     "undesired_contacts",
+    "body_pos_fine",
 ];
 
 /// BeyondMimic's reward: anchor position/orientation in the world, tracked-body poses relative to
 /// the anchor (means over bodies), tracked-body velocities in the world, each `exp(−e/σ²)`, plus
-/// action-rate, soft joint-limit and undesired-contact penalties; the weighted sum times the control
-/// step when `scale_by_dt`.
+/// action-rate, soft joint-limit and undesired-contact penalties, and the body positions again under
+/// a narrower kernel (weight 0 unless configured); the weighted sum times the control step when
+/// `scale_by_dt`.
 pub fn beyond_mimic_reward(w: &BeyondMimicReward, spec: &TaskSpec, s: &Snapshot<'_>) -> RewardTerms {
     let a = spec.anchor;
     let kernel = |sigma: f64, e: f64| exp_kernel(1.0 / (sigma * sigma), e);
@@ -116,6 +119,7 @@ pub fn beyond_mimic_reward(w: &BeyondMimicReward, spec: &TaskSpec, s: &Snapshot<
         action_rate(s.action, s.last_action),
         limit_violation(s.joint_pos, &spec.soft_joint_range),
         s.undesired_contact_bodies as f64,
+        kernel(w.sigma_body_pos_fine_m, pos_e / n),
     ];
     let weights = [
         w.w_anchor_pos,
@@ -127,6 +131,7 @@ pub fn beyond_mimic_reward(w: &BeyondMimicReward, spec: &TaskSpec, s: &Snapshot<
         w.w_action_rate,
         w.w_joint_limit,
         w.w_undesired_contacts,
+        w.w_body_pos_fine,
     ];
     let sum: f64 = values.iter().zip(weights).map(|(v, w)| v * w).sum();
     let total = if w.scale_by_dt { sum * spec.control_dt } else { sum };

@@ -137,6 +137,34 @@ fn known_perturbations_give_the_hand_computed_rewards() {
 }
 
 #[test]
+fn the_narrower_body_position_term_is_the_same_error_under_its_own_kernel() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let (mut qpos, qvel) = reference_state(&robot, &reference);
+    // A bent knee moves the shin, ankle and foot off the reference, relative to the anchor too.
+    let knee = robot.joints().iter().position(|j| j.name == "left_knee_joint").unwrap();
+    qpos[robot.joints()[knee].qpos_index] += 0.4;
+    let evaluate = |config: EnvConfig| {
+        let mut env = TrackingEnv::new(&robot, reference.clone(), quiet(config), 1).unwrap();
+        env.set_state(0, &qpos, &qvel);
+        env.evaluate(0)
+    };
+    let off = evaluate(EnvConfig::beyond_mimic());
+    let body_pos = off.values[2];
+    assert!(body_pos < 0.999, "the bent knee should cost body position: {body_pos}");
+    // Weight 0 by default: the total is BeyondMimic's nine terms alone.
+    assert_eq!(off.values.len(), 10);
+    let mut config = EnvConfig::beyond_mimic();
+    config.beyond_mimic_reward.w_body_pos_fine = 2.0;
+    config.beyond_mimic_reward.sigma_body_pos_fine_m = config.beyond_mimic_reward.sigma_body_pos_m / 2.0;
+    let on = evaluate(config);
+    // exp(−e / (σ/2)²) = exp(−e / σ²)⁴, and the total gains the weight times it times the step.
+    assert!((on.values[9] - body_pos.powi(4)).abs() < 1e-12, "{} vs {}", on.values[9], body_pos.powi(4));
+    assert_eq!(off.values[..9], on.values[..9]);
+    assert!((on.total - off.total - 0.02 * 2.0 * body_pos.powi(4)).abs() < 1e-12);
+}
+
+#[test]
 fn observation_noise_touches_the_actor_only_and_stays_within_its_width() {
     let robot = g1();
     let reference = standing(&robot, 2.0);

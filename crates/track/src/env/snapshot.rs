@@ -103,7 +103,6 @@ impl TrackingEnv {
             (snapshot.actor_obs.len(), self.actor_obs.len()),
             (snapshot.critic_obs.len(), self.critic_obs.len()),
             (snapshot.terminal_critic_obs.len(), self.terminal_critic_obs.len()),
-            (snapshot.reward_terms.len(), self.reward_terms.len()),
             (snapshot.metrics.len(), self.metrics.len()),
         ];
         if sizes.iter().any(|(a, b)| a != b) {
@@ -140,7 +139,11 @@ impl TrackingEnv {
         self.terminal_critic_obs.clone_from(&snapshot.terminal_critic_obs);
         self.rewards.clone_from(&snapshot.rewards);
         self.dones.clone_from(&snapshot.dones);
-        self.reward_terms.clone_from(&snapshot.reward_terms);
+        // The last step's terms, for the logs only (each step rewrites them): a checkpoint from a
+        // build with fewer reward terms resumes with zeros instead.
+        if snapshot.reward_terms.len() == self.reward_terms.len() {
+            self.reward_terms.clone_from(&snapshot.reward_terms);
+        }
         self.metrics.clone_from(&snapshot.metrics);
         self.finished.clone_from(&snapshot.finished);
         self.divergences = snapshot.divergences;
