@@ -601,11 +601,21 @@ fn a_restored_snapshot_steps_exactly_as_the_environment_it_was_taken_from() {
     assert_ne!(restored.actor_obs(), original.actor_obs());
     restored.restore(&snapshot).unwrap();
     assert_eq!(restored.actor_obs(), original.actor_obs());
+    // A checkpoint of a build with BeyondMimic's nine reward terms (before `body_pos_fine`)
+    // resumes the same.
+    let mut older = serde_json::to_value(&snapshot).unwrap();
+    older["reward_terms"].as_array_mut().unwrap().truncate(n * 9);
+    let older: understudy_track::EnvSnapshot = serde_json::from_value(older).unwrap();
+    let mut from_older = TrackingEnv::new(&robot, reference.clone(), config.clone(), n).unwrap();
+    from_older.restore(&older).unwrap();
     let mut ended = 0;
     for step in 0..150 {
         let a = actions();
         original.step(&a);
         restored.step(&a);
+        from_older.step(&a);
+        assert_eq!(from_older.rewards(), original.rewards(), "step {step}");
+        assert_eq!(from_older.actor_obs(), original.actor_obs(), "step {step}");
         assert_eq!(restored.dones(), original.dones(), "step {step}");
         assert_eq!(restored.rewards(), original.rewards(), "step {step}");
         assert_eq!(restored.actor_obs(), original.actor_obs(), "step {step}");
