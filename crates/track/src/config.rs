@@ -228,6 +228,7 @@ impl EnvConfig {
             ("beyond_mimic_reward.sigma_body_lin_vel", bm.sigma_body_lin_vel, 1e-9),
             ("beyond_mimic_reward.sigma_body_ang_vel", bm.sigma_body_ang_vel, 1e-9),
             ("beyond_mimic_reward.sigma_body_pos_fine_m", bm.sigma_body_pos_fine_m, 1e-9),
+            ("beyond_mimic_reward.fine_from_s", bm.fine_from_s, 0.0),
         ];
         ranges.extend(scales.iter().map(|&(key, v, lo)| (key.to_owned(), v, lo, open)));
         // The weights may take either sign (a penalty is a negative weight); they need only be numbers.
@@ -325,9 +326,13 @@ pub struct BeyondMimicReward {
     /// A second body-position term, the same error under a narrower kernel (not BeyondMimic's: off
     /// by default). BeyondMimic's σ 0.3 m pays almost nothing for the last centimetres (a body 5 cm
     /// off still earns 97 % of the term), while a narrower σ alone leaves no slope to a start
-    /// 20–30 cm off; the two together keep both.
+    /// 20–30 cm off; the two together keep the slope (`docs/RESULTS.md` has what it cost the noisy
+    /// starts).
     pub w_body_pos_fine: f64,
     pub sigma_body_pos_fine_m: f64,
+    /// Seconds into an episode before the second term pays: a start's noise is caught first, on
+    /// BeyondMimic's reward alone (0: from the first step).
+    pub fine_from_s: f64,
     /// Multiply the weighted sum by the control step (mjlab: yes).
     pub scale_by_dt: bool,
 }
@@ -354,6 +359,7 @@ impl Default for BeyondMimicReward {
             w_undesired_contacts: -0.1,
             w_body_pos_fine: 0.0,
             sigma_body_pos_fine_m: 0.1,
+            fine_from_s: 0.0,
             scale_by_dt: true,
         }
     }
@@ -642,6 +648,7 @@ mod tests {
                 "[beyond_mimic_reward]\nsigma_body_pos_fine_m = -0.1",
                 "`beyond_mimic_reward.sigma_body_pos_fine_m` = -0.1",
             ),
+            ("[beyond_mimic_reward]\nfine_from_s = -1.0", "`beyond_mimic_reward.fine_from_s` = -1"),
             ("[seed_reward]\nw_pose = inf", "every reward weight must be a finite number"),
         ] {
             let e = EnvConfig::from_toml(text, "mine.toml").unwrap_err().to_string();

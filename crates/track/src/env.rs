@@ -786,6 +786,7 @@ impl Instance {
             last_action: &self.last_action,
             forbidden_contact_links: self.forbidden_links,
             undesired_contact_bodies: self.undesired_bodies,
+            episode_steps: self.steps,
         }
     }
 

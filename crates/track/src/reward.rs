@@ -93,8 +93,8 @@ pub const BEYOND_MIMIC_TERMS: [&str; 10] = [
 /// BeyondMimic's reward: anchor position/orientation in the world, tracked-body poses relative to
 /// the anchor (means over bodies), tracked-body velocities in the world, each `exp(−e/σ²)`, plus
 /// action-rate, soft joint-limit and undesired-contact penalties, and the body positions again under
-/// a narrower kernel (weight 0 unless configured); the weighted sum times the control step when
-/// `scale_by_dt`.
+/// a narrower kernel (weight 0 unless configured; it pays from `fine_from_s` into the episode, the
+/// term itself reported throughout); the weighted sum times the control step when `scale_by_dt`.
 pub fn beyond_mimic_reward(w: &BeyondMimicReward, spec: &TaskSpec, s: &Snapshot<'_>) -> RewardTerms {
     let a = spec.anchor;
     let kernel = |sigma: f64, e: f64| exp_kernel(1.0 / (sigma * sigma), e);
@@ -131,7 +131,7 @@ pub fn beyond_mimic_reward(w: &BeyondMimicReward, spec: &TaskSpec, s: &Snapshot<
         w.w_action_rate,
         w.w_joint_limit,
         w.w_undesired_contacts,
-        w.w_body_pos_fine,
+        if s.episode_steps as f64 * spec.control_dt >= w.fine_from_s { w.w_body_pos_fine } else { 0.0 },
     ];
     let sum: f64 = values.iter().zip(weights).map(|(v, w)| v * w).sum();
     let total = if w.scale_by_dt { sum * spec.control_dt } else { sum };

@@ -92,6 +92,8 @@ pub struct Snapshot<'a> {
     pub forbidden_contact_links: usize,
     /// Bodies other than hands and feet touching anything (BeyondMimic penalty).
     pub undesired_contact_bodies: usize,
+    /// Control steps since the instance's reset, this one included.
+    pub episode_steps: usize,
 }
 
 /// Bodies and centre of mass expressed in a root frame (see [`RootFrame`]).

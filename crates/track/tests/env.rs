@@ -165,6 +165,36 @@ fn the_narrower_body_position_term_is_the_same_error_under_its_own_kernel() {
 }
 
 #[test]
+fn the_narrower_term_pays_only_from_its_start_into_the_episode() {
+    let robot = g1();
+    let reference = standing(&robot, 2.0);
+    let env = |config: &EnvConfig| TrackingEnv::new(&robot, reference.clone(), config.clone(), 1).unwrap();
+    let mut config = quiet(EnvConfig::beyond_mimic());
+    let mut baseline = env(&config);
+    config.beyond_mimic_reward.w_body_pos_fine = 2.0;
+    let mut always = env(&config);
+    // 0.09 s: the first four control steps (0.02 s each) earn nothing from it, the fifth on do.
+    config.beyond_mimic_reward.fine_from_s = 0.09;
+    let mut gated = env(&config);
+    for step in 1..=8 {
+        for env in [&mut baseline, &mut always, &mut gated] {
+            env.step(&[0.0; 29]);
+        }
+        // The reward moves no physics: the three see the same states, and report the same terms.
+        assert_eq!(gated.reward_terms(), baseline.reward_terms(), "step {step}");
+        assert_eq!(always.reward_terms(), baseline.reward_terms(), "step {step}");
+        let fine = f64::from(gated.reward_terms()[9]);
+        assert!(fine > 0.5, "standing still tracks closely: {fine}");
+        let paid = 0.02 * 2.0 * fine;
+        let base = f64::from(baseline.rewards()[0]);
+        assert!((f64::from(always.rewards()[0]) - base - paid).abs() < 1e-6, "step {step}");
+        let expected = if step < 5 { 0.0 } else { paid };
+        let r = f64::from(gated.rewards()[0]);
+        assert!((r - base - expected).abs() < 1e-6, "step {step}: {r} − {base} ≠ {expected}");
+    }
+}
+
+#[test]
 fn observation_noise_touches_the_actor_only_and_stays_within_its_width() {
     let robot = g1();
     let reference = standing(&robot, 2.0);
