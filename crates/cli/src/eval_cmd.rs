@@ -199,6 +199,27 @@ impl OverTime {
         self.anchored_lower_body_pos_m[k] += anchored[2];
     }
 
+    /// The anchored errors (all, upper, lower) over the steps `from_s ≤ t < to_s` into the trials,
+    /// every step of every trial running then counting once (so not the per-trial means of
+    /// [`Errors`]); `None` where no trial ran then. Call on a finished one.
+    pub fn window(&self, from_s: f64, to_s: f64) -> Option<[f64; 3]> {
+        let (mut sums, mut count) = ([0.0; 3], 0);
+        for (k, &n) in self.trials.iter().enumerate() {
+            // Index k is each trial's (k + 1)-th step, the one over [k·dt, (k + 1)·dt).
+            let t = k as f64 * self.dt;
+            if n == 0 || t < from_s || t >= to_s {
+                continue;
+            }
+            let means =
+                [self.anchored_body_pos_m[k], self.anchored_upper_body_pos_m[k], self.anchored_lower_body_pos_m[k]];
+            for (sum, mean) in sums.iter_mut().zip(means) {
+                *sum += mean * n as f64;
+            }
+            count += n;
+        }
+        (count > 0).then(|| sums.map(|sum| sum / count as f64))
+    }
+
     /// The sums made means.
     fn finish(mut self) -> Self {
         for (k, &n) in self.trials.iter().enumerate() {
@@ -798,6 +819,17 @@ impl Scorer {
 /// How the trials ended, most common first, with each kind's mean length and, for end effectors,
 /// which: "13 × hand or foot height off (mean 52 steps: left hand 9, right foot 4), 3 × anchor
 /// height off (mean 40 steps)".
+/// The anchored error of the start's first two seconds and of the rest: how much of the mean a
+/// start's noise makes.
+fn over_time_summary(over_time: &OverTime) -> String {
+    let windows = [("0–1 s", 0.0, 1.0), ("1–2 s", 1.0, 2.0), ("from 2 s", 2.0, f64::INFINITY)];
+    let parts: Vec<String> = windows
+        .iter()
+        .filter_map(|&(name, from, to)| over_time.window(from, to).map(|[all, ..]| format!("{name} {all:.3} m")))
+        .collect();
+    format!("{}  (every step of the trials running then)", parts.join(", "))
+}
+
 fn endings(episodes: &[EpisodeResult]) -> String {
     let mut kinds: std::collections::BTreeMap<Ending, Vec<&EpisodeResult>> = Default::default();
     for e in episodes {
@@ -1005,6 +1037,7 @@ pub fn run(args: &EvalArgs<'_>) -> Outcome {
         report.errors.anchored_lower_body_pos_m
     );
     println!("    largest              {}", largest_body_errors(&report.anchored_per_body, 3));
+    println!("    by time into a trial {}", over_time_summary(&report.over_time));
     let lengths: Vec<usize> = report.per_episode.iter().map(|e| e.steps).collect();
     println!("  episode steps          {lengths:?}");
     println!("  ended                  {}", endings(&report.per_episode));
@@ -1048,6 +1081,24 @@ mod tests {
             out.quat[b] = turn * target.quat[b];
         }
         out
+    }
+
+    #[test]
+    fn windows_over_time_count_every_step_of_every_trial_running_then() {
+        let mut over_time = OverTime::new(0.5, 1);
+        for (frame, error) in [(1, 1.0), (2, 2.0), (3, 3.0), (4, 4.0), (1, 3.0), (2, 4.0)] {
+            over_time.add(frame, [error, error / 2.0, 2.0 * error]);
+        }
+        let over_time = over_time.finish();
+        // The first second: steps 0 and 1 of both trials; then only the longer trial's two.
+        assert_eq!(over_time.window(0.0, 1.0), Some([2.5, 1.25, 5.0]));
+        assert_eq!(over_time.window(1.0, f64::INFINITY), Some([3.5, 1.75, 7.0]));
+        assert_eq!(over_time.window(0.5, 1.5), Some([3.0, 1.5, 6.0]));
+        assert_eq!(over_time.window(2.0, f64::INFINITY), None);
+        assert_eq!(
+            over_time_summary(&over_time),
+            "0–1 s 2.500 m, 1–2 s 3.500 m  (every step of the trials running then)"
+        );
     }
 
     #[test]
