@@ -816,11 +816,8 @@ impl Scorer {
     }
 }
 
-/// How the trials ended, most common first, with each kind's mean length and, for end effectors,
-/// which: "13 × hand or foot height off (mean 52 steps: left hand 9, right foot 4), 3 × anchor
-/// height off (mean 40 steps)".
-/// The anchored error of the start's first two seconds and of the rest: how much of the mean a
-/// start's noise makes.
+/// The anchored error of a trial's first second, its second and the rest: how much of the mean
+/// the start makes (for trials from the clip's first frame, also the clip's own first seconds).
 fn over_time_summary(over_time: &OverTime) -> String {
     let windows = [("0–1 s", 0.0, 1.0), ("1–2 s", 1.0, 2.0), ("from 2 s", 2.0, f64::INFINITY)];
     let parts: Vec<String> = windows
@@ -830,6 +827,9 @@ fn over_time_summary(over_time: &OverTime) -> String {
     format!("{}  (every step of the trials running then)", parts.join(", "))
 }
 
+/// How the trials ended, most common first, with each kind's mean length and, for end effectors,
+/// which: "13 × hand or foot height off (mean 52 steps: left hand 9, right foot 4), 3 × anchor
+/// height off (mean 40 steps)".
 fn endings(episodes: &[EpisodeResult]) -> String {
     let mut kinds: std::collections::BTreeMap<Ending, Vec<&EpisodeResult>> = Default::default();
     for e in episodes {
