@@ -332,7 +332,8 @@ pub struct BeyondMimicReward {
     pub sigma_body_pos_fine_m: f64,
     /// Seconds into an episode before the second term pays, so that a start's noise is caught on
     /// BeyondMimic's reward alone (0: from the first step). No episode starts before the clip, so
-    /// the clip's first `fine_from_s` never pays it (on pick-and-place it saved no start: `docs/RESULTS.md`).
+    /// the clip's first `fine_from_s` never pays it (on pick-and-place it saved no start:
+    /// `docs/RESULTS.md`).
     pub fine_from_s: f64,
     /// Multiply the weighted sum by the control step (mjlab: yes).
     pub scale_by_dt: bool,
