@@ -194,6 +194,49 @@ fn eta(secs: f64) -> String {
     }
 }
 
+/// The variables that say how libtorch's idle OpenMP threads wait; libgomp reads them as it loads.
+const OPENMP_WAIT_VARS: [&str; 2] = ["OMP_WAIT_POLICY", "GOMP_SPINCOUNT"];
+
+/// A note for a run about to start on cores that other work already keeps busy (`busy` tasks
+/// running besides this one on `cores`), unless the user has chosen how libtorch's threads wait.
+/// By default they spin for a while after each network operation, holding a core the other runs'
+/// threads need: a two-thread run beside a one-thread run made 2,115 samples/s together that way
+/// and 3,132 with `OMP_WAIT_POLICY=PASSIVE` (docs/BENCHMARKS.md, learning).
+fn shared_cores_note(busy: usize, cores: usize, threads: usize, wait_chosen: bool) -> Option<String> {
+    if wait_chosen || busy + threads <= cores {
+        return None;
+    }
+    Some(format!(
+        "{busy} other task{} running on the machine's {cores} cores and this run adds {threads} thread{}; runs \
+         that share cores go faster when each is started with OMP_WAIT_POLICY=PASSIVE (docs/BENCHMARKS.md, learning)",
+        if busy == 1 { " is" } else { "s are" },
+        if threads == 1 { "" } else { "s" }
+    ))
+}
+
+/// Tasks running now and the cores, as `/proc/stat` counts them (`procs_running`, the `cpuN` lines).
+fn running_and_cores(stat: &str) -> Option<(usize, usize)> {
+    let running = stat.lines().find_map(|line| line.strip_prefix("procs_running "))?.trim().parse().ok()?;
+    let is_core = |line: &str| line.strip_prefix("cpu").is_some_and(|n| n.starts_with(|c: char| c.is_ascii_digit()));
+    Some((running, stat.lines().filter(|line| is_core(line)).count()))
+}
+
+/// Tasks running besides this one, and the cores: the whole machine's as `/proc/stat` has them
+/// (also from inside a container). The median of five readings, since one also counts the reader
+/// and whatever was starting that instant.
+fn busy_cores() -> Option<(usize, usize)> {
+    let mut readings = Vec::new();
+    let mut cores = 0;
+    for _ in 0..5 {
+        let (running, n) = running_and_cores(&std::fs::read_to_string("/proc/stat").ok()?)?;
+        readings.push(running.saturating_sub(1));
+        cores = n;
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    readings.sort_unstable();
+    Some((readings[readings.len() / 2], cores))
+}
+
 pub fn run(args: &TrainArgs<'_>) -> Outcome {
     if args.envs == 0 || args.checkpoint_every == 0 {
         return Err(Failure::new("--envs and --checkpoint-every must be at least 1", "e.g. `--envs 64`"));
@@ -294,6 +337,10 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     );
     if start_iteration > 0 {
         println!("resuming from iteration {start_iteration} ({} samples)", trainer.state.samples);
+    }
+    let wait_chosen = OPENMP_WAIT_VARS.iter().any(|var| std::env::var_os(var).is_some());
+    if let Some(note) = busy_cores().and_then(|(busy, cores)| shared_cores_note(busy, cores, threads, wait_chosen)) {
+        eprintln!("note: {note}");
     }
     if start_iteration >= target {
         // Runs from before the figures were drawn get them now.
@@ -416,4 +463,44 @@ fn save(
     }
     let _ = std::io::stdout().flush();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{running_and_cores, shared_cores_note};
+
+    #[test]
+    fn proc_stat_gives_the_running_tasks_and_the_cores() {
+        let stat = "cpu  2255 34 2290 22625563 6290 127 456 0 0 0\ncpu0 1132 34 1441 11311718 3675 127 438 0 0 0\n\
+                    cpu1 1123 0 849 11313845 2614 0 18 0 0 0\nintr 114930548 113199788 3\nctxt 1990473\n\
+                    btime 1062191376\nprocesses 2915\nprocs_running 3\nprocs_blocked 0\n";
+        assert_eq!(running_and_cores(stat), Some((3, 2)));
+        assert_eq!(running_and_cores("cpu0 1 2 3\n"), None);
+    }
+
+    #[test]
+    fn a_run_on_busy_cores_is_told_how_to_let_the_threads_sleep() {
+        // A two-thread run started beside a one-thread run on two cores.
+        let note = shared_cores_note(1, 2, 2, false).expect("a note");
+        assert!(
+            note.starts_with("1 other task is running on the machine's 2 cores and this run adds 2 threads;"),
+            "{note}"
+        );
+        assert!(note.contains("OMP_WAIT_POLICY=PASSIVE"), "{note}");
+        // A one-thread run joining a two-thread one.
+        let note = shared_cores_note(2, 2, 1, false).expect("a note");
+        assert!(
+            note.starts_with("2 other tasks are running on the machine's 2 cores and this run adds 1 thread;"),
+            "{note}"
+        );
+    }
+
+    #[test]
+    fn no_note_on_free_cores_or_once_the_wait_is_chosen() {
+        assert_eq!(shared_cores_note(0, 2, 2, false), None);
+        // A one-thread run beside another one-thread run: each has its core.
+        assert_eq!(shared_cores_note(1, 2, 1, false), None);
+        assert_eq!(shared_cores_note(6, 16, 8, false), None);
+        assert_eq!(shared_cores_note(1, 2, 2, true), None);
+    }
 }
