@@ -226,15 +226,14 @@ fn running_and_cores(stat: &str) -> Option<(usize, usize)> {
 /// and whatever was starting that instant.
 fn busy_cores() -> Option<(usize, usize)> {
     let mut readings = Vec::new();
-    let mut cores = 0;
     for _ in 0..5 {
-        let (running, n) = running_and_cores(&std::fs::read_to_string("/proc/stat").ok()?)?;
-        readings.push(running.saturating_sub(1));
-        cores = n;
+        readings.push(running_and_cores(&std::fs::read_to_string("/proc/stat").ok()?)?);
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    readings.sort_unstable();
-    Some((readings[readings.len() / 2], cores))
+    let cores = readings[0].1;
+    let mut busy: Vec<usize> = readings.iter().map(|&(running, _)| running.saturating_sub(1)).collect();
+    busy.sort_unstable();
+    Some((busy[busy.len() / 2], cores))
 }
 
 pub fn run(args: &TrainArgs<'_>) -> Outcome {
@@ -338,15 +337,15 @@ pub fn run(args: &TrainArgs<'_>) -> Outcome {
     if start_iteration > 0 {
         println!("resuming from iteration {start_iteration} ({} samples)", trainer.state.samples);
     }
-    let wait_chosen = OPENMP_WAIT_VARS.iter().any(|var| std::env::var_os(var).is_some());
-    if let Some(note) = busy_cores().and_then(|(busy, cores)| shared_cores_note(busy, cores, threads, wait_chosen)) {
-        eprintln!("note: {note}");
-    }
     if start_iteration >= target {
         // Runs from before the figures were drawn get them now.
         write_training_figures(&run.dir)?;
         println!("already at iteration {start_iteration}; raise --iterations to train further");
         return Ok(());
+    }
+    let wait_chosen = OPENMP_WAIT_VARS.iter().any(|var| std::env::var_os(var).is_some());
+    if let Some(note) = busy_cores().and_then(|(busy, cores)| shared_cores_note(busy, cores, threads, wait_chosen)) {
+        eprintln!("note: {note}");
     }
 
     let curves_path = run.dir.join(CURVES_FILE);
