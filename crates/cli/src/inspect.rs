@@ -236,6 +236,12 @@ fn print_plausibility(p: &understudy_retarget::Plausibility, fps: f64) {
         p.feet.foot_slide_p95_m_per_sec,
         p.feet.foot_float_median_m
     );
+    for slide in p.feet.slides.iter().take(SHOWN_SELF_COLLISIONS) {
+        println!("  slide     {}", slide_line(slide, fps));
+    }
+    if p.feet.slides.len() > SHOWN_SELF_COLLISIONS {
+        println!("  slide     … {} more (--json lists them all)", p.feet.slides.len() - SHOWN_SELF_COLLISIONS);
+    }
     if p.self_collisions.is_empty() {
         println!("  self      no self-collision");
     }
@@ -256,4 +262,17 @@ fn print_plausibility(p: &understudy_retarget::Plausibility, fps: f64) {
     if pairs.len() > SHOWN_SELF_COLLISIONS {
         println!("  self      … {} more pairs (--json lists them all)", pairs.len() - SHOWN_SELF_COLLISIONS);
     }
+}
+
+/// One [`understudy_retarget::FootSlide`] as a line: where, how far and when.
+pub fn slide_line(slide: &understudy_retarget::FootSlide, fps: f64) -> String {
+    format!(
+        "the {} foot slides {:.3} m over the floor without lifting, frames {}–{} ({:.2}–{:.2} s): a foot that carries the robot cannot",
+        slide.foot,
+        slide.distance_m,
+        slide.from_frame,
+        slide.to_frame,
+        slide.from_frame as f64 / fps,
+        slide.to_frame as f64 / fps
+    )
 }

@@ -4,7 +4,11 @@ use std::path::{Path, PathBuf};
 
 use understudy_formats::any::AnyMotion;
 use understudy_motion::Fps;
-use understudy_stitch::{Clip, MotionSequence, SeamReport, StitchOptions, TransitionLength, mirror, stitch, trim};
+use understudy_retarget::FootSlide;
+use understudy_robot::Robot;
+use understudy_stitch::{
+    Clip, MotionSequence, SeamReport, SegmentKind, StitchOptions, TransitionLength, mirror, stitch, trim,
+};
 
 use crate::failure::{Failure, Outcome};
 use crate::{OutputFormat, ReadArgs, convert, input};
@@ -28,6 +32,8 @@ pub struct StitchArgs<'a> {
 pub struct Stitched {
     pub sequence: MotionSequence,
     pub seams: Vec<SeamReport>,
+    /// Each foot slide over the floor that a transition holds, with the transition's name.
+    pub slides: Vec<(String, FootSlide)>,
     pub sidecar: PathBuf,
     pub sidecar_json: String,
 }
@@ -99,14 +105,52 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
     convert::write_robot(args.output, format, &sequence.motion, &robot)?;
     let sidecar = args.output.with_extension("segments.json");
     // The sidecar sits beside its sequence, so it names the file, not the path it was written by.
-    let report = serde_json::json!({ "output": args.output.file_name().map(|n| n.to_string_lossy()), "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams });
+    let slides = transition_slides(&robot, &sequence);
+    let foot_slides: Vec<serde_json::Value> = slides
+        .iter()
+        .map(|(transition, slide)| {
+            let mut entry = serde_json::to_value(slide).unwrap_or_default();
+            entry["transition"] = serde_json::Value::from(transition.as_str());
+            entry
+        })
+        .collect();
+    let report = serde_json::json!({ "output": args.output.file_name().map(|n| n.to_string_lossy()), "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams, "foot_slides": foot_slides });
     let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::new(e.to_string(), ""))?;
     understudy_formats::atomic::write_atomically(&sidecar, |w| std::io::Write::write_all(w, text.as_bytes()))?;
-    Ok(Stitched { sequence, seams, sidecar, sidecar_json: text })
+    Ok(Stitched { sequence, seams, slides, sidecar, sidecar_json: text })
+}
+
+/// The sequence's foot slides over the floor (`understudy inspect`'s measure) that overlap a
+/// transition: the clips stood differently where they meet, and the transition, a move in joint
+/// space, drags the feet from one stance to the other.
+fn transition_slides(robot: &Robot, sequence: &MotionSequence) -> Vec<(String, FootSlide)> {
+    let Ok(map) = understudy_retarget::RetargetMap::resolve(robot.name(), robot) else {
+        return Vec::new();
+    };
+    let feet = understudy_retarget::assess(robot, &map, &sequence.motion).feet;
+    feet.slides
+        .into_iter()
+        .filter_map(|slide| {
+            let transition = sequence.segments.iter().find(|s| {
+                s.kind == SegmentKind::Transition && s.start_frame <= slide.to_frame && slide.from_frame < s.end_frame
+            })?;
+            Some((transition.name.clone(), slide))
+        })
+        .collect()
 }
 
 pub fn run(args: StitchArgs<'_>) -> Outcome {
-    let Stitched { sequence, seams, sidecar, sidecar_json } = stitch_files(&args)?;
+    let Stitched { sequence, seams, slides, sidecar, sidecar_json } = stitch_files(&args)?;
+    let fps = sequence.motion.fps().get();
+    for (transition, slide) in &slides {
+        eprintln!("warning: the transition {transition}: {}", crate::inspect::slide_line(slide, fps));
+    }
+    if !slides.is_empty() {
+        eprintln!(
+            "hint: the clips stand differently where they meet, and a policy keeps the foot where it is; trim them \
+             (--from/--to) to end and begin in similar stances, or put a clip that steps between them"
+        );
+    }
     if args.json {
         println!("{sidecar_json}");
         return Ok(());

@@ -291,6 +291,15 @@ fn bvh_converts_to_native_and_back_losslessly() {
     assert!((ha - hc).abs() < 1e-6, "{ha} vs {hc}");
 }
 
+/// The G1 and an mjlab npz of it, read back.
+fn g1_npz(path: &std::path::Path) -> (understudy_robot::Robot, understudy_formats::mjlab_npz::MjlabMotion) {
+    let robot = understudy_robot::Robot::from_name("g1").unwrap();
+    let order =
+        understudy_formats::mjlab_npz::ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() };
+    let read = understudy_formats::mjlab_npz::read_mjlab_npz(path, order).unwrap();
+    (robot, read)
+}
+
 #[test]
 fn the_demo_writes_every_format() {
     let dir = understudy_testdata::scratch_dir("cli_demo");
@@ -323,10 +332,7 @@ fn the_demo_writes_every_format() {
     assert_eq!((json["frames"].as_u64(), json["fps"].as_f64()), (Some(221), Some(50.0)));
 
     // The authored human raises the right arm and waves: so must the retargeted robot.
-    let robot = understudy_robot::Robot::from_name("g1").unwrap();
-    let order =
-        understudy_formats::mjlab_npz::ExpectedOrder { joints: robot.joint_names(), bodies: robot.body_names() };
-    let read = understudy_formats::mjlab_npz::read_mjlab_npz(&dir.join("human_wave_g1.npz"), order).unwrap();
+    let (robot, read) = g1_npz(&dir.join("human_wave_g1.npz"));
     let bodies = robot.body_names().len();
     let highest = |body: &str| {
         let b = robot.body_index(body).unwrap();
@@ -373,6 +379,57 @@ fn the_demo_writes_every_format() {
     let stderr = fails(&["stitch", wave, human, "-o", s(&dir.join("no.npz")), "--smooth-secs=-0.1"]);
     assert!(stderr.contains("is not a duration"), "{stderr}");
     assert!(!dir.join("no.npz").exists());
+}
+
+#[test]
+fn stitch_warns_when_a_transition_drags_the_feet_over_the_floor() {
+    let dir = understudy_testdata::scratch_dir("cli_stitch_slide");
+    // Two clips of the G1 standing, the second with its legs spread 0.15 rad at the hips (the
+    // ankles turned back so the feet stay flat): each foot about 10 cm farther out.
+    let clip = |joints: &str| {
+        format!(
+            "robot = \"g1\"\nfps = 50.0\n\n[[keys]]\ntime_secs = 0.0\n{joints}\n[[keys]]\ntime_secs = 1.0\n{joints}"
+        )
+    };
+    let spread = "joints = { left_hip_roll_joint = 0.15, left_ankle_roll_joint = -0.15, right_hip_roll_joint = -0.15, right_ankle_roll_joint = 0.15 }";
+    std::fs::write(dir.join("narrow.toml"), clip("")).unwrap();
+    std::fs::write(dir.join("wide.toml"), clip(spread)).unwrap();
+    let (narrow, wide) = (dir.join("narrow.toml"), dir.join("wide.toml"));
+    let out = understudy(&["stitch", s(&narrow), s(&wide), "-o", s(&dir.join("seq.npz")), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let transition = &json["segments"][1];
+    assert_eq!(transition["kind"], "transition");
+    let (start, end) = (transition["start_frame"].as_u64().unwrap(), transition["end_frame"].as_u64().unwrap());
+    // Each foot slides the whole way from one stance to the other, as far as its ankle moves
+    // between the last frame of the first clip and the first of the second.
+    let (robot, read) = g1_npz(&dir.join("seq.npz"));
+    let bodies = robot.body_names().len();
+    let ankle_moves = |foot: &str| {
+        let b = robot.body_index(&format!("{foot}_ankle_roll_link")).unwrap();
+        let at = |t: u64| read.kinematics.body_pos[t as usize * bodies + b];
+        (at(end) - at(start - 1)).xy().norm()
+    };
+    let slides = json["foot_slides"].as_array().unwrap();
+    assert_eq!(slides.len(), 2, "{json}");
+    for slide in slides {
+        assert_eq!(slide["transition"], "narrow → wide");
+        let moved = ankle_moves(slide["foot"].as_str().unwrap());
+        let distance = slide["distance_m"].as_f64().unwrap();
+        assert!(moved > 0.05 && (distance - moved).abs() < 0.005, "{slide}: the ankle moves {moved} m");
+        let (from, to) = (slide["from_frame"].as_u64().unwrap(), slide["to_frame"].as_u64().unwrap());
+        assert!(start <= from + 1 && to <= end && from < to, "{slide} outside the transition {start}..{end}");
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("warning: the transition narrow → wide: the left foot slides"), "{stderr}");
+    assert_eq!(stderr.matches("hint:").count(), 1, "{stderr}");
+    let text = ok(&["inspect", s(&dir.join("seq.npz"))]);
+    assert_eq!(text.matches("  slide     the ").count(), 2, "{text}");
+    // Clips that stand alike need no slide.
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["stitch", s(&narrow), s(&narrow), "-o", s(&dir.join("same.npz")), "--json"]))
+            .unwrap();
+    assert_eq!(json["foot_slides"], serde_json::json!([]));
 }
 
 #[test]

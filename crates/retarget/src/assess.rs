@@ -6,14 +6,35 @@
 //! is measured exactly as understudy's own.
 
 use serde::{Deserialize, Serialize};
-use understudy_motion::{RobotMotion, Vec3};
+use understudy_motion::{RobotMotion, Vec3, true_runs};
 use understudy_robot::{Kinematics, Robot};
 
 use crate::RetargetMap;
-use crate::contact;
+use crate::contact::{self, ContactPoint};
+use crate::preset::KEYPOINTS;
 
 /// Percentile reported as "p99".
 const HIGH_PERCENTILE: f64 = 0.99;
+
+/// A foot point within this of its height with the foot flat (metres) is on the floor: a step
+/// lifts it higher.
+const ON_FLOOR_M: f64 = 0.02;
+
+/// Every body but the feet higher than this (metres) above the floor: the feet carry the robot
+/// (not lying or kneeling, where a foot may drag). The shins' lowest points stand 2–5 cm up.
+const REST_CLEAR_M: f64 = 0.01;
+
+/// A standing foot moving faster than this (m/s) is sliding; the contact lock's drift stays under it.
+const SLIDE_SPEED_M_PER_SEC: f64 = 0.1;
+
+/// Around a slide, the foot still moving faster than this (m/s) is part of it.
+const SLIDE_CREEP_M_PER_SEC: f64 = 0.01;
+
+/// Slides this few frames apart are one.
+const SLIDE_GAP_FRAMES: usize = 3;
+
+/// Travel over the floor without lifting (metres) from which a slide is reported.
+pub const SLIDE_REPORTED_M: f64 = 0.05;
 
 /// The joint-space measures of a motion.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -147,6 +168,8 @@ pub fn assess(robot: &Robot, map: &RetargetMap, motion: &RobotMotion) -> Plausib
 pub(crate) struct Posed {
     pub points: Vec<Vec3>,
     pub foot_low: Vec<f64>,
+    /// Per frame, the lowest collision point of every body but the feet.
+    pub rest_low: Vec<f64>,
     pub penetration_m: f64,
 }
 
@@ -162,6 +185,8 @@ impl Posed {
         let mut kin = Kinematics::new(robot);
         let mut points = Vec::with_capacity(frames * map.keypoints.len());
         let mut foot_low = Vec::with_capacity(frames * map.contact_points.len());
+        let mut rest_low = Vec::with_capacity(frames);
+        let feet: Vec<usize> = map.contact_points.iter().map(|c| map.keypoints[c.keypoint].0).collect();
         let mut penetration: f64 = 0.0;
         for t in 0..frames {
             kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
@@ -171,9 +196,15 @@ impl Posed {
             foot_low.extend(
                 map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
             );
+            rest_low.push(
+                kin.collision_low_points()
+                    .filter(|(body, _)| !feet.contains(body))
+                    .map(|(_, point)| point.z)
+                    .fold(f64::INFINITY, f64::min),
+            );
             each(t, &mut kin);
         }
-        Self { points, foot_low, penetration_m: penetration.max(0.0) }
+        Self { points, foot_low, rest_low, penetration_m: penetration.max(0.0) }
     }
 
     /// The feet while down, `down` per contact point and frame.
@@ -199,8 +230,79 @@ impl Posed {
             foot_slide_median_m_per_sec: median(&mut slides),
             foot_slide_p95_m_per_sec: percentile(&mut slides, 0.95),
             foot_float_median_m: median(&mut floats),
+            slides: self.slides_over_the_floor(map, dt),
         }
     }
+
+    /// Every stretch in which a foot that stands on the floor (its heel or toe point within
+    /// [`ON_FLOOR_M`] of its flat height, every other body clear of the floor by
+    /// [`REST_CLEAR_M`], so the feet carry the robot) moves faster than [`SLIDE_SPEED_M_PER_SEC`]
+    /// and ends [`SLIDE_REPORTED_M`] or more from where it stood: the smaller of the heel's and the
+    /// toe's speed and travel, so a pivot on either is not a slide. Longest first.
+    fn slides_over_the_floor(&self, map: &RetargetMap, dt: f64) -> Vec<FootSlide> {
+        let k = map.keypoints.len();
+        let frames = self.points.len() / k.max(1);
+        let at = |point: &ContactPoint, t: usize| self.points[t * k + point.keypoint];
+        let mut slides: Vec<FootSlide> = Vec::new();
+        for side in ["left", "right"] {
+            let foot: Vec<&ContactPoint> =
+                map.contact_points.iter().filter(|p| KEYPOINTS[p.keypoint].starts_with(side)).collect();
+            let standing = |t: usize| {
+                self.rest_low[t] > REST_CLEAR_M && foot.iter().any(|p| at(p, t).z - p.flat_height_m < ON_FLOOR_M)
+            };
+            let travel = |a: usize, b: usize| {
+                foot.iter().map(|p| (at(p, b) - at(p, a)).xy().norm()).fold(f64::INFINITY, f64::min)
+            };
+            let sliding: Vec<bool> = (0..frames)
+                .map(|t| t > 0 && standing(t) && standing(t - 1) && travel(t - 1, t) / dt > SLIDE_SPEED_M_PER_SEC)
+                .collect();
+            let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+            for run in true_runs(&sliding) {
+                match runs.last_mut() {
+                    Some(last) if run.start <= last.end + SLIDE_GAP_FRAMES => last.end = run.end,
+                    _ => runs.push(run),
+                }
+            }
+            // A slide runs on, slower, where the foot is still moving on the floor.
+            let moving = |t: usize| standing(t) && standing(t - 1) && travel(t - 1, t) / dt > SLIDE_CREEP_M_PER_SEC;
+            let mut spans: Vec<(usize, usize)> = Vec::new();
+            for run in runs {
+                let (mut from, mut to) = (run.start - 1, run.end - 1);
+                while from > 0 && moving(from) {
+                    from -= 1;
+                }
+                while to + 1 < frames && moving(to + 1) {
+                    to += 1;
+                }
+                match spans.last_mut() {
+                    Some(last) if from <= last.1 => last.1 = last.1.max(to),
+                    _ => spans.push((from, to)),
+                }
+            }
+            for (from_frame, to_frame) in spans {
+                let distance_m = travel(from_frame, to_frame);
+                if distance_m >= SLIDE_REPORTED_M {
+                    slides.push(FootSlide { foot: side.to_owned(), from_frame, to_frame, distance_m });
+                }
+            }
+        }
+        slides.sort_by(|a, b| b.distance_m.total_cmp(&a.distance_m));
+        slides
+    }
+}
+
+/// A foot that travels over the floor without lifting from it, which a foot standing on
+/// the floor cannot do (a policy tracking it keeps the foot where it is, and carries the error
+/// for as long as the reference stands elsewhere).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FootSlide {
+    /// `left` or `right`.
+    pub foot: String,
+    /// The last frame before it moves and the last frame it moves in.
+    pub from_frame: usize,
+    pub to_frame: usize,
+    /// How far it ends from where it stood (metres, horizontally).
+    pub distance_m: f64,
 }
 
 /// The feet while down: the share of foot-point frames (heels and toes) down with the frame
@@ -212,6 +314,9 @@ pub struct FeetDown {
     pub foot_slide_median_m_per_sec: f64,
     pub foot_slide_p95_m_per_sec: f64,
     pub foot_float_median_m: f64,
+    /// Stretches in which a foot slides over the floor without lifting (see [`FootSlide`]).
+    #[serde(default)]
+    pub slides: Vec<FootSlide>,
 }
 
 pub(crate) fn percentile(values: &mut [f64], q: f64) -> f64 {
@@ -225,4 +330,52 @@ pub(crate) fn percentile(values: &mut [f64], q: f64) -> f64 {
 
 pub(crate) fn median(values: &mut [f64]) -> f64 {
     percentile(values, 0.5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use understudy_motion::Fps;
+
+    /// The default standing pose for one second at 50 fps, its root moved by `offset(frame)`.
+    fn standing(robot: &Robot, offset: impl Fn(usize) -> Vec3) -> RobotMotion {
+        let frames = 50;
+        let root = robot.default_root_pos();
+        RobotMotion::new(
+            Fps::new(50.0).unwrap(),
+            robot.joint_names().clone(),
+            (0..frames).map(|t| root + offset(t)).collect(),
+            vec![robot.default_root_quat(); frames],
+            robot.default_joint_pos().repeat(frames),
+        )
+        .unwrap()
+    }
+
+    /// `metres` sideways, evenly between frames `from` and `to`.
+    fn sideways(metres: f64, from: usize, to: usize) -> impl Fn(usize) -> Vec3 {
+        move |t| Vec3::new(0.0, metres * (t.clamp(from, to) - from) as f64 / (to - from) as f64, 0.0)
+    }
+
+    #[test]
+    fn feet_dragged_over_the_floor_slide_and_feet_in_the_air_or_creeping_do_not() {
+        let robot = Robot::from_name("g1").unwrap();
+        let map = RetargetMap::resolve("g1", &robot).unwrap();
+        let slides = |offset: &dyn Fn(usize) -> Vec3| assess(&robot, &map, &standing(&robot, offset)).feet.slides;
+        assert_eq!(slides(&|_| Vec3::zeros()), vec![]);
+        // 0.3 m in 0.6 s with the feet on the floor: both feet, the whole way, from the frame
+        // before the move to its last.
+        let dragged = slides(&sideways(0.3, 10, 40));
+        assert_eq!(dragged.len(), 2, "{dragged:?}");
+        let mut feet: Vec<&str> = dragged.iter().map(|s| s.foot.as_str()).collect();
+        feet.sort();
+        assert_eq!(feet, ["left", "right"]);
+        for slide in &dragged {
+            assert_eq!((slide.from_frame, slide.to_frame), (10, 40));
+            assert!((slide.distance_m - 0.3).abs() < 1e-9, "{slide:?}");
+        }
+        // The same move 10 cm up is a jump; 6 cm in 0.8 s (0.075 m/s) is the contact lock's drift.
+        let jump = sideways(0.3, 10, 40);
+        assert_eq!(slides(&|t| jump(t) + Vec3::new(0.0, 0.0, 0.1)), vec![]);
+        assert_eq!(slides(&sideways(0.06, 5, 45)), vec![]);
+    }
 }
