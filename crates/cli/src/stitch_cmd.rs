@@ -32,8 +32,8 @@ pub struct StitchArgs<'a> {
 pub struct Stitched {
     pub sequence: MotionSequence,
     pub seams: Vec<SeamReport>,
-    /// Each foot slide over the floor that a transition holds, with the transition's name.
-    pub slides: Vec<(String, FootSlide)>,
+    /// Each foot slide over the floor that a transition holds.
+    pub slides: Vec<TransitionSlide>,
     pub sidecar: PathBuf,
     pub sidecar_json: String,
 }
@@ -106,24 +106,24 @@ pub fn stitch_files(args: &StitchArgs<'_>) -> Result<Stitched, Failure> {
     let sidecar = args.output.with_extension("segments.json");
     // The sidecar sits beside its sequence, so it names the file, not the path it was written by.
     let slides = transition_slides(&robot, &sequence);
-    let foot_slides: Vec<serde_json::Value> = slides
-        .iter()
-        .map(|(transition, slide)| {
-            let mut entry = serde_json::to_value(slide).unwrap_or_default();
-            entry["transition"] = serde_json::Value::from(transition.as_str());
-            entry
-        })
-        .collect();
-    let report = serde_json::json!({ "output": args.output.file_name().map(|n| n.to_string_lossy()), "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams, "foot_slides": foot_slides });
+    let report = serde_json::json!({ "output": args.output.file_name().map(|n| n.to_string_lossy()), "fps": sequence.motion.fps().get(), "frames": sequence.motion.frames(), "segments": sequence.segments, "seams": seams, "foot_slides": slides });
     let text = serde_json::to_string_pretty(&report).map_err(|e| Failure::new(e.to_string(), ""))?;
     understudy_formats::atomic::write_atomically(&sidecar, |w| std::io::Write::write_all(w, text.as_bytes()))?;
     Ok(Stitched { sequence, seams, slides, sidecar, sidecar_json: text })
 }
 
+/// A foot slide over the floor and the transition that holds it.
+#[derive(serde::Serialize)]
+pub struct TransitionSlide {
+    pub transition: String,
+    #[serde(flatten)]
+    pub slide: FootSlide,
+}
+
 /// The sequence's foot slides over the floor (`understudy inspect`'s measure) that overlap a
 /// transition: the clips stood differently where they meet, and the transition, a move in joint
 /// space, drags the feet from one stance to the other.
-fn transition_slides(robot: &Robot, sequence: &MotionSequence) -> Vec<(String, FootSlide)> {
+fn transition_slides(robot: &Robot, sequence: &MotionSequence) -> Vec<TransitionSlide> {
     let Ok(map) = understudy_retarget::RetargetMap::resolve(robot.name(), robot) else {
         return Vec::new();
     };
@@ -134,7 +134,7 @@ fn transition_slides(robot: &Robot, sequence: &MotionSequence) -> Vec<(String, F
             let transition = sequence.segments.iter().find(|s| {
                 s.kind == SegmentKind::Transition && s.start_frame <= slide.to_frame && slide.from_frame < s.end_frame
             })?;
-            Some((transition.name.clone(), slide))
+            Some(TransitionSlide { transition: transition.name.clone(), slide })
         })
         .collect()
 }
@@ -142,7 +142,7 @@ fn transition_slides(robot: &Robot, sequence: &MotionSequence) -> Vec<(String, F
 pub fn run(args: StitchArgs<'_>) -> Outcome {
     let Stitched { sequence, seams, slides, sidecar, sidecar_json } = stitch_files(&args)?;
     let fps = sequence.motion.fps().get();
-    for (transition, slide) in &slides {
+    for TransitionSlide { transition, slide } in &slides {
         eprintln!("warning: the transition {transition}: {}", crate::inspect::slide_line(slide, fps));
     }
     if !slides.is_empty() {

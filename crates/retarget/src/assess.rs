@@ -34,7 +34,7 @@ const SLIDE_CREEP_M_PER_SEC: f64 = 0.01;
 const SLIDE_GAP_FRAMES: usize = 3;
 
 /// Travel over the floor without lifting (metres) from which a slide is reported.
-pub const SLIDE_REPORTED_M: f64 = 0.05;
+const SLIDE_REPORTED_M: f64 = 0.05;
 
 /// The joint-space measures of a motion.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -191,17 +191,18 @@ impl Posed {
         for t in 0..frames {
             kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
             kin.forward();
-            penetration = penetration.max(-kin.lowest_collision_point());
             points.extend(map.keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p));
             foot_low.extend(
                 map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
             );
-            rest_low.push(
-                kin.collision_low_points()
-                    .filter(|(body, _)| !feet.contains(body))
-                    .map(|(_, point)| point.z)
-                    .fold(f64::INFINITY, f64::min),
-            );
+            let rest = kin
+                .collision_low_points()
+                .filter(|(body, _)| !feet.contains(body))
+                .map(|(_, point)| point.z)
+                .fold(f64::INFINITY, f64::min);
+            let lowest = foot_low[foot_low.len() - map.contact_points.len()..].iter().fold(rest, |a, &b| a.min(b));
+            penetration = penetration.max(-lowest);
+            rest_low.push(rest);
             each(t, &mut kin);
         }
         Self { points, foot_low, rest_low, penetration_m: penetration.max(0.0) }
@@ -247,14 +248,16 @@ impl Posed {
         for side in ["left", "right"] {
             let foot: Vec<&ContactPoint> =
                 map.contact_points.iter().filter(|p| KEYPOINTS[p.keypoint].starts_with(side)).collect();
-            let standing = |t: usize| {
-                self.rest_low[t] > REST_CLEAR_M && foot.iter().any(|p| at(p, t).z - p.flat_height_m < ON_FLOOR_M)
-            };
+            let standing: Vec<bool> = (0..frames)
+                .map(|t| {
+                    self.rest_low[t] > REST_CLEAR_M && foot.iter().any(|p| at(p, t).z - p.flat_height_m < ON_FLOOR_M)
+                })
+                .collect();
             let travel = |a: usize, b: usize| {
                 foot.iter().map(|p| (at(p, b) - at(p, a)).xy().norm()).fold(f64::INFINITY, f64::min)
             };
             let sliding: Vec<bool> = (0..frames)
-                .map(|t| t > 0 && standing(t) && standing(t - 1) && travel(t - 1, t) / dt > SLIDE_SPEED_M_PER_SEC)
+                .map(|t| t > 0 && standing[t] && standing[t - 1] && travel(t - 1, t) / dt > SLIDE_SPEED_M_PER_SEC)
                 .collect();
             let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
             for run in true_runs(&sliding) {
@@ -264,7 +267,7 @@ impl Posed {
                 }
             }
             // A slide runs on, slower, where the foot is still moving on the floor.
-            let moving = |t: usize| standing(t) && standing(t - 1) && travel(t - 1, t) / dt > SLIDE_CREEP_M_PER_SEC;
+            let moving = |t: usize| standing[t] && standing[t - 1] && travel(t - 1, t) / dt > SLIDE_CREEP_M_PER_SEC;
             let mut spans: Vec<(usize, usize)> = Vec::new();
             for run in runs {
                 let (mut from, mut to) = (run.start - 1, run.end - 1);
