@@ -158,8 +158,19 @@ fn print_report(r: &PlausibilityReport, output: &Path, report: &Path, secs: f64)
     println!("  report: {}", report.display());
 }
 
-pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, max_side: u32, json: bool) -> Outcome {
-    let options = options(fps, 60.0, max_side)?;
+/// How `bench extract` runs: ONNX Runtime threads, rate, working size, and whether the tracker
+/// may use a spare session.
+pub struct BenchSetup {
+    pub threads: usize,
+    pub fps: f64,
+    pub max_side: u32,
+    pub spare: bool,
+}
+
+pub fn bench(video: &Path, model: &str, setup: BenchSetup, json: bool) -> Outcome {
+    let BenchSetup { threads, fps, max_side, spare } = setup;
+    let mut options = options(fps, 60.0, max_side)?;
+    options.tracker.spare_session = spare;
     let model_path = resolve_model(model)?;
     let b = understudy_vision::bench::run(video, &model_path, threads, &options)?;
     if json {
@@ -181,8 +192,9 @@ pub fn bench(video: &Path, model: &str, threads: usize, fps: f64, max_side: u32,
         b.inferences as f64 / b.frames.max(1) as f64
     );
     println!(
-        "               runs: {} tracked, {} near a lost person, {} searching the frame, {} refining",
-        b.runs.tracked, b.runs.nearby, b.runs.search, b.runs.refine
+        "               runs: {} tracked, {} near a lost person, {} searching the frame, {} refining; \
+         {} more answered beside them on the spare session and not needed",
+        b.runs.tracked, b.runs.nearby, b.runs.search, b.runs.refine, b.runs.spare_unused
     );
     println!("  bare model   {:>7.1} frames/s", b.model_frames_per_sec);
     println!(

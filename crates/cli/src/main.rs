@@ -386,6 +386,10 @@ enum BenchCommand {
         /// Long side of the working frames ffmpeg delivers, pixels (as `extract --max-side`).
         #[arg(long, default_value_t = understudy_vision::ExtractOptions::default().max_side)]
         max_side: u32,
+        /// Candidate crops one at a time on the model's core, without the spare session on the
+        /// decoder's (the same track, for comparing the two).
+        #[arg(long)]
+        no_spare: bool,
         #[arg(long)]
         json: bool,
     },
@@ -593,8 +597,13 @@ fn main() -> ExitCode {
             })
         }),
         Command::Export { run, output } => export_cmd::run(&run, &output),
-        Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, max_side, json } } => {
-            extract_cmd::bench(&video, &model, threads, fps, max_side, json)
+        Command::Bench { command: BenchCommand::Extract { video, model, threads, fps, max_side, no_spare, json } } => {
+            extract_cmd::bench(
+                &video,
+                &model,
+                extract_cmd::BenchSetup { threads, fps, max_side, spare: !no_spare },
+                json,
+            )
         }
         Command::Bench { command: BenchCommand::Learn { scene, iterations } } => bench_cmd::learn(&scene, iterations),
         Command::Bench {

@@ -108,7 +108,19 @@ pub fn extract(
     progress: &mut dyn FnMut(usize, Option<usize>),
 ) -> Result<Extraction> {
     let start = Instant::now();
-    let (info, plan, mut reader) = open_planned(video, options.fps, options.max_side, options.decode_threads)?;
+    // The spare session (see `TrackerOptions::spare_session`) loads while ffmpeg starts; without
+    // it (it failed to load) the track is the same, only slower where it searches.
+    let path = model.path().to_path_buf();
+    let load_spare = options.tracker.spare_session && model.wants_spare() && !model.has_spare();
+    let (opened, spare) = std::thread::scope(|scope| {
+        let loading = load_spare.then(|| scope.spawn(|| PoseModel::load_spare_of(&path)));
+        let opened = open_planned(video, options.fps, options.max_side, options.decode_threads);
+        (opened, loading.and_then(|loading| loading.join().ok()))
+    });
+    if let Some(Ok(spare)) = spare {
+        model.give_spare(spare);
+    }
+    let (info, plan, mut reader) = opened?;
     let expected = plan.expected_frames(&info);
     let mut tracker = Tracker::new(model, options.tracker);
     let mut detections = Vec::new();

@@ -120,6 +120,9 @@ pub struct PoseModel {
     path: PathBuf,
     session: Session,
     threads: usize,
+    /// A second session of the same file on one thread, for the tracker's candidate crops on the
+    /// decoder's core ([`PoseModel::load_spare`]); kept for the next clip.
+    spare: Option<Box<PoseModel>>,
 }
 
 /// Inference threads when none are asked for: one per core but one, which ffmpeg decodes on.
@@ -150,7 +153,34 @@ impl PoseModel {
             builder.commit_from_memory(&bytes).map_err(load)?
         };
         check_contract(path, &session)?;
-        Ok(Self { path: path.to_path_buf(), session, threads })
+        Ok(Self { path: path.to_path_buf(), session, threads, spare: None })
+    }
+
+    /// Whether a spare session pays here: this one runs on one thread and another core is free
+    /// of it (on two cores, the decoder's, idle while the tracker searches: it reads only a few
+    /// frames ahead).
+    pub fn wants_spare(&self) -> bool {
+        self.threads == 1 && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2)
+    }
+
+    pub fn has_spare(&self) -> bool {
+        self.spare.is_some()
+    }
+
+    /// A spare session for this model: the same file on one thread, which answers every crop
+    /// exactly as this session does on one thread. Slow work (a session's creation), so
+    /// extraction does it beside ffmpeg's start.
+    pub fn load_spare_of(path: &Path) -> Result<PoseModel> {
+        Self::load(path, 1)
+    }
+
+    /// The spare session, if loaded, lent out until [`PoseModel::give_spare`].
+    pub fn take_spare(&mut self) -> Option<PoseModel> {
+        self.spare.take().map(|spare| *spare)
+    }
+
+    pub fn give_spare(&mut self, spare: PoseModel) {
+        self.spare = Some(Box::new(spare));
     }
 
     pub fn path(&self) -> &Path {

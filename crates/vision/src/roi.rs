@@ -229,6 +229,8 @@ struct Sampler<'a> {
     du: [f32; 2],
     dv: [f32; 2],
     planes: Planes<'a>,
+    /// Whether the inside blocks take the gathered path ([`gather::block`]).
+    gather: bool,
 }
 
 enum Planes<'a> {
@@ -267,11 +269,14 @@ impl<'a> Sampler<'a> {
                     luma: Plane { data: &frame.data[..w * h], width: w, height: h, channels: 1, black: 16.0 },
                     u: chroma(0),
                     v: chroma(1),
-                    inside: [1.0, w as f32 - 3.0, 1.0, h as f32 - 3.0],
+                    // Five columns short of the right edge (three suffice for the bilinear
+                    // neighbours): the gathered path reads four bytes from each whole pixel, and
+                    // the chroma planes' last one ends the frame.
+                    inside: [1.0, w as f32 - 8.0, 1.0, h as f32 - 3.0],
                 }
             }
         };
-        Self { side, origin, du, dv, planes }
+        Self { side, origin, du, dv, planes, gather: gather_available() }
     }
 
     /// Image position (minus half a pixel: pixel centres at integers) of crop row `row`'s first pixel.
@@ -322,6 +327,19 @@ impl<'a> Sampler<'a> {
         }
     }
 
+    /// Crop row `row`'s columns (first, last) whose samples and neighbours lie inside the box
+    /// without bounds checks; first > last when none do (and for RGB frames).
+    fn inside_columns(&self, row: usize) -> (usize, usize) {
+        let Planes::Yuv { inside: [lo_x, hi_x, lo_y, hi_y], .. } = self.planes else { return (1, 0) };
+        let (x, y) = self.start(row);
+        inside_span(x, self.du[0], lo_x, hi_x, self.side)
+            .and_then(|(a, b)| {
+                let (c, d) = inside_span(y, self.du[1], lo_y, hi_y, self.side)?;
+                (a.max(c) <= b.min(d)).then_some((a.max(c), b.min(d)))
+            })
+            .unwrap_or((1, 0))
+    }
+
     /// Fills `line` (`side × 3` values) with crop row `row`.
     fn row(&self, row: usize, line: &mut [f32]) {
         let (mut x, mut y) = self.start(row);
@@ -336,15 +354,10 @@ impl<'a> Sampler<'a> {
                     y += du[1];
                 }
             }
-            Planes::Yuv { luma, u: u_plane, v: v_plane, inside: [lo_x, hi_x, lo_y, hi_y] } => {
+            Planes::Yuv { luma, u: u_plane, v: v_plane, .. } => {
                 // The columns whose samples and neighbours are inside take the fast path; only
                 // the crop's overhang checks bounds.
-                let (first, last) = inside_span(x, du[0], *lo_x, *hi_x, self.side)
-                    .and_then(|(a, b)| {
-                        let (c, d) = inside_span(y, du[1], *lo_y, *hi_y, self.side)?;
-                        (a.max(c) <= b.min(d)).then_some((a.max(c), b.min(d)))
-                    })
-                    .unwrap_or((1, 0));
+                let (first, last) = self.inside_columns(row);
                 // Blocks of the inside columns, then one column at a time for the rest; `x` and
                 // `y` step by the same additions either way.
                 let blocks_end = first + (last + 1).saturating_sub(first) / BLOCK * BLOCK;
@@ -358,12 +371,22 @@ impl<'a> Sampler<'a> {
                             x += du[0];
                             y += du[1];
                         }
+                        let out = &mut line[3 * col..3 * (col + BLOCK)];
+                        #[cfg(target_arch = "x86_64")]
+                        if self.gather {
+                            // SAFETY: AVX2 is present (`gather_available`), and every sample of
+                            // the block lies inside (`inside_span`), four bytes from each whole
+                            // pixel and the next row's included.
+                            unsafe { gather::block(luma, u_plane, v_plane, [&xs, &ys, &cxs, &cys], out) };
+                            col += BLOCK;
+                            continue;
+                        }
                         let (l, u, v) = (
                             luma.sample_block_inside(&xs, &ys),
                             u_plane.sample_block_inside(&cxs, &cys),
                             v_plane.sample_block_inside(&cxs, &cys),
                         );
-                        for (k, px) in line[3 * col..3 * (col + BLOCK)].chunks_exact_mut(3).enumerate() {
+                        for (k, px) in out.chunks_exact_mut(3).enumerate() {
                             px.copy_from_slice(&yuv_to_rgb(l[k], u[k], v[k]));
                         }
                         col += BLOCK;
@@ -389,6 +412,89 @@ impl<'a> Sampler<'a> {
                     col += 1;
                 }
             }
+        }
+    }
+}
+
+/// Whether this CPU gathers: AVX2's eight loads in one instruction (x86-64 only).
+fn gather_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
+}
+
+/// The inside blocks with AVX2: one gather fetches a sample's two neighbours in a row (four bytes
+/// from its whole pixel), so a block of eight takes two gathers a plane where the portable path
+/// makes 32 byte reads. Every float operation is [`Plane::sample_block_inside`]'s and
+/// [`yuv_to_rgb`]'s, in the same order and without fused multiply-adds, so the crop is the same to
+/// the bit (`the_gathered_blocks_are_the_portable_ones_to_the_bit`).
+#[cfg(target_arch = "x86_64")]
+mod gather {
+    use std::arch::x86_64::*;
+
+    use super::{BLOCK, Plane};
+
+    /// The bilinear values of `plane` at the block's points `(xs, ys)`, all inside.
+    #[target_feature(enable = "avx2")]
+    fn sample(plane: &Plane<'_>, xs: &[f32; BLOCK], ys: &[f32; BLOCK]) -> __m256 {
+        // Whole pixels and fractions exactly as `whole_and_fraction`.
+        let split = |v: __m256| {
+            let two_23 = _mm256_set1_ps(8_388_608.0);
+            let shifted = _mm256_add_ps(v, two_23);
+            let nearest = _mm256_sub_ps(shifted, two_23);
+            // All ones (−1) where the nearest whole number is above `v`.
+            let up = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(nearest, v));
+            let whole =
+                _mm256_add_epi32(_mm256_sub_epi32(_mm256_castps_si256(shifted), _mm256_castps_si256(two_23)), up);
+            (whole, _mm256_sub_ps(v, _mm256_cvtepi32_ps(whole)))
+        };
+        // SAFETY: both arrays hold BLOCK = 8 floats.
+        let (x, y) = unsafe { (_mm256_loadu_ps(xs.as_ptr()), _mm256_loadu_ps(ys.as_ptr())) };
+        let ((x0, fx), (y0, fy)) = (split(x), split(y));
+        let width = plane.width as i32;
+        let at = _mm256_add_epi32(_mm256_mullo_epi32(y0, _mm256_set1_epi32(width)), x0);
+        let below = _mm256_add_epi32(at, _mm256_set1_epi32(width));
+        let base = plane.data.as_ptr().cast::<i32>();
+        // SAFETY: the caller's block is inside, where the box keeps four bytes from each whole
+        // pixel, in its row and the next, within the plane.
+        let (row, next) = unsafe { (_mm256_i32gather_epi32::<1>(base, at), _mm256_i32gather_epi32::<1>(base, below)) };
+        let byte = |v: __m256i, shift: i32| {
+            _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srl_epi32(v, _mm_cvtsi32_si128(shift)), _mm256_set1_epi32(0xff)))
+        };
+        let (a, b, c, e) = (byte(row, 0), byte(row, 8), byte(next, 0), byte(next, 8));
+        let top = _mm256_add_ps(a, _mm256_mul_ps(fx, _mm256_sub_ps(b, a)));
+        let bottom = _mm256_add_ps(c, _mm256_mul_ps(fx, _mm256_sub_ps(e, c)));
+        _mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bottom, top)))
+    }
+
+    /// RGB of the block's eight pixels into `out` (24 values, interleaved), as `yuv_to_rgb`.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn block(
+        luma: &Plane<'_>,
+        u: &Plane<'_>,
+        v: &Plane<'_>,
+        [xs, ys, cxs, cys]: [&[f32; BLOCK]; 4],
+        out: &mut [f32],
+    ) {
+        let set = _mm256_set1_ps;
+        let l = _mm256_mul_ps(set(1.164), _mm256_sub_ps(sample(luma, xs, ys), set(16.0)));
+        let u = _mm256_sub_ps(sample(u, cxs, cys), set(128.0));
+        let v = _mm256_sub_ps(sample(v, cxs, cys), set(128.0));
+        // `clamp(0, 1)`: the operand order keeps what `f32::clamp` keeps where the two are equal.
+        let unit = |c: __m256| _mm256_min_ps(set(1.0), _mm256_max_ps(set(0.0), _mm256_mul_ps(c, set(1.0 / 255.0))));
+        let r = unit(_mm256_add_ps(l, _mm256_mul_ps(set(1.596), v)));
+        let g = unit(_mm256_sub_ps(_mm256_sub_ps(l, _mm256_mul_ps(set(0.392), u)), _mm256_mul_ps(set(0.813), v)));
+        let b = unit(_mm256_add_ps(l, _mm256_mul_ps(set(2.017), u)));
+        let mut channels = [[0.0f32; BLOCK]; 3];
+        // SAFETY: each array holds BLOCK = 8 floats.
+        unsafe {
+            _mm256_storeu_ps(channels[0].as_mut_ptr(), r);
+            _mm256_storeu_ps(channels[1].as_mut_ptr(), g);
+            _mm256_storeu_ps(channels[2].as_mut_ptr(), b);
+        }
+        for (k, px) in out.chunks_exact_mut(3).enumerate() {
+            px.copy_from_slice(&[channels[0][k], channels[1][k], channels[2][k]]);
         }
     }
 }
@@ -484,6 +590,50 @@ mod tests {
             }
         }
         assert!(floor(f32::NAN).is_nan());
+    }
+
+    /// The crop with the gathered inside blocks on or off.
+    fn crop_gathering(frame: &Frame, roi: &Roi, side: usize, gather: bool) -> Vec<f32> {
+        let mut sampler = Sampler::new(frame, roi, side);
+        sampler.gather = gather;
+        let mut out = vec![-1.0; side * side * 3];
+        for (row, line) in out.chunks_exact_mut(side * 3).enumerate() {
+            sampler.row(row, line);
+        }
+        out
+    }
+
+    #[test]
+    fn the_gathered_blocks_are_the_portable_ones_to_the_bit() {
+        if !gather_available() {
+            eprintln!("no AVX2 here: only the portable path runs");
+            return;
+        }
+        let mut blocks = 0;
+        // Odd and even sizes (chroma rounded up), crops inside, turned and over every edge.
+        for (w, h) in [(1080u32, 1920u32), (1768, 994), (301, 203)] {
+            let bytes = PixelFormat::Yuv420p.frame_bytes(w, h);
+            let data: Vec<u8> = (0..bytes).map(|i| ((i * 2_654_435_761) >> 13) as u8).collect();
+            let frame = Frame { index: 0, width: w, height: h, format: PixelFormat::Yuv420p, data };
+            for k in 0..24 {
+                let t = k as f64 / 24.0;
+                let roi = Roi {
+                    center: [f64::from(w) * (0.1 + 0.8 * t), f64::from(h) * (0.9 - 0.7 * t)],
+                    size: f64::from(w.min(h)) * (0.3 + 1.2 * (k % 5) as f64 / 4.0),
+                    rotation: -3.1 + 6.2 * t,
+                };
+                let (fast, portable) =
+                    (crop_gathering(&frame, &roi, 256, true), crop_gathering(&frame, &roi, 256, false));
+                let first_different = fast.iter().zip(&portable).position(|(a, b)| a.to_bits() != b.to_bits());
+                assert_eq!(first_different, None, "{w} × {h}, {roi:?}");
+                let sampler = Sampler::new(&frame, &roi, 256);
+                blocks += (0..256)
+                    .map(|row| sampler.inside_columns(row))
+                    .filter(|&(first, last)| last + 1 >= first + BLOCK)
+                    .count();
+            }
+        }
+        assert!(blocks > 10_000, "the gathered path ran on {blocks} rows");
     }
 
     #[test]

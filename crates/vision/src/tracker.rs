@@ -101,6 +101,10 @@ pub struct TrackerOptions {
     /// Threads that share each crop (the same crop to the bit, however many). The model waits for
     /// its crop, so its own cores are free while it is made; the decoder's is not.
     pub crop_threads: usize,
+    /// Whether candidate crops go two at a time, the second to a spare session on another core
+    /// (where the model has one thread and there is a core beside it); the answers and the track
+    /// are the same either way.
+    pub spare_session: bool,
 }
 
 /// Every core but the decoder's, up to four (beyond that a crop, about a millisecond, is too short
@@ -120,6 +124,7 @@ impl Default for TrackerOptions {
             acquire_threshold: 0.9,
             search_every: 5,
             crop_threads: default_crop_threads(),
+            spare_session: true,
         }
     }
 }
@@ -151,10 +156,15 @@ pub struct Tracker<'m> {
     /// The crop size of the last find at or above the unconfirmed presence threshold.
     sure_size: Option<f64>,
     crop: Vec<f32>,
+    /// A second session on the other core with its own crop buffer: while the model answers one
+    /// candidate crop of a frame, it answers the next (see [`Tracker::first_found`]).
+    spare: Option<(PoseModel, Vec<f32>)>,
     inferences: usize,
     crop_secs: f64,
     model_secs: f64,
     runs: [usize; 4],
+    /// Candidate crops the spare session answered that the order did not reach.
+    spare_unused: usize,
 }
 
 /// Why the model ran: the tracked crop, crops near the last sighting, the frame-wide search,
@@ -167,18 +177,37 @@ enum RunKind {
     Refine,
 }
 
-/// Model runs of a clip by why they ran.
+/// Model runs of a clip by why they ran (the same with or without a spare session).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct RunCounts {
     pub tracked: usize,
     pub nearby: usize,
     pub search: usize,
     pub refine: usize,
+    /// Beyond those: candidate crops the spare session answered beside the one that won.
+    pub spare_unused: usize,
+}
+
+/// What a candidate crop must show to be taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Test {
+    /// Near the last sighting: the track's presence, body shape and the stays-in-crop test.
+    Near,
+    /// From the frame-wide search: the acquisition presence, full proportions, and leave to take
+    /// the track over.
+    Acquire,
 }
 
 impl<'m> Tracker<'m> {
+    /// A tracker on `model`; it borrows `model`'s spare session, if loaded, until dropped.
     pub fn new(model: &'m mut PoseModel, options: TrackerOptions) -> Self {
+        let spare = model
+            .take_spare()
+            .filter(|_| options.spare_session)
+            .map(|spare| (spare, vec![0.0; INPUT_SIDE * INPUT_SIDE * 3]));
         Self {
+            spare,
+            spare_unused: 0,
             model,
             options,
             next: None,
@@ -204,7 +233,7 @@ impl<'m> Tracker<'m> {
     /// Model runs so far by why they ran.
     pub fn run_counts(&self) -> RunCounts {
         let [tracked, nearby, search, refine] = self.runs;
-        RunCounts { tracked, nearby, search, refine }
+        RunCounts { tracked, nearby, search, refine, spare_unused: self.spare_unused }
     }
 
     /// Seconds spent cropping and in the model so far.
@@ -252,30 +281,19 @@ impl<'m> Tracker<'m> {
         // Near the last sighting a tracked person's presence is enough; elsewhere the crop must
         // pass the acquisition test, and within a second of losing someone, be near where they
         // were (else a passer-by would take over the track).
-        let mut best: Option<Detection> = None;
         // The first nearby crop of a frame just lost is the tracked one (the prediction one frame
         // on); the model gives the same answer twice, so it is not asked again.
-        for roi in local.into_iter().filter(|roi| Some(*roi) != tracked) {
-            let found = self.run(RunKind::Nearby, frame, roi)?;
-            if found.presence >= threshold && self.body_shaped(&found) && stays_in(&found, &roi) {
-                best = Some(found);
-                break;
-            }
+        let candidates: Vec<(Roi, Test)> = local
+            .into_iter()
+            .filter(|roi| Some(*roi) != tracked)
+            .map(|roi| (roi, Test::Near))
+            .chain(global.into_iter().map(|roi| (roi, Test::Acquire)))
+            .collect();
+        let best = self.first_found(frame, &candidates, threshold)?;
+        if best.as_ref().is_some_and(|(_, test)| *test == Test::Acquire) {
+            self.confirmed = 0;
         }
-        if best.is_none() {
-            for roi in global {
-                let found = self.run(RunKind::Search, frame, roi)?;
-                if found.presence >= self.options.acquire_threshold
-                    && found.has_human_proportions()
-                    && self.may_take_over(&found)
-                {
-                    self.confirmed = 0;
-                    best = Some(found);
-                    break;
-                }
-            }
-        }
-        match best {
+        match best.map(|(found, _)| found) {
             Some(mut found) => {
                 for _ in 0..2 {
                     let roi = found.next_roi();
@@ -292,6 +310,55 @@ impl<'m> Tracker<'m> {
                 Ok(None)
             }
         }
+    }
+
+    /// The first of `candidates`, in their order, whose answer passes its test. With a spare
+    /// session the candidates go two at a time, the second on the other core; its answer counts
+    /// only if the first's fails, so the find, the runs counted by kind and every later frame are
+    /// the same as one at a time (the two sessions give the same answer to the bit), and only the
+    /// wall time differs.
+    fn first_found(
+        &mut self,
+        frame: &Frame,
+        candidates: &[(Roi, Test)],
+        threshold: f32,
+    ) -> Result<Option<(Detection, Test)>> {
+        let passes = |tracker: &Self, found: &Detection, &(roi, test): &(Roi, Test)| match test {
+            Test::Near => found.presence >= threshold && tracker.body_shaped(found) && stays_in(found, &roi),
+            Test::Acquire => {
+                found.presence >= tracker.options.acquire_threshold
+                    && found.has_human_proportions()
+                    && tracker.may_take_over(found)
+            }
+        };
+        let kind = |test: Test| if test == Test::Near { RunKind::Nearby } else { RunKind::Search };
+        let mut at = 0;
+        while let Some(first) = candidates.get(at) {
+            let (found, next) = match candidates.get(at + 1) {
+                Some(second) if self.spare.is_some() => {
+                    let (a, b) = self.run_pair(frame, first.0, second.0)?;
+                    (a, Some((b, second)))
+                }
+                _ => (self.run(kind(first.1), frame, first.0)?, None),
+            };
+            if self.spare.is_some() && next.is_some() {
+                self.runs[kind(first.1) as usize] += 1;
+            }
+            if passes(self, &found, first) {
+                self.spare_unused += usize::from(next.is_some());
+                return Ok(Some((found, first.1)));
+            }
+            at += 1;
+            if let Some((found, second)) = next {
+                self.runs[kind(second.1) as usize] += 1;
+                self.inferences += 1;
+                at += 1;
+                if passes(self, &found, second) {
+                    return Ok(Some((found, second.1)));
+                }
+            }
+        }
+        Ok(None)
     }
 
     /// Whether a crop near the track holds a body: full proportions until the track is confirmed,
@@ -363,32 +430,78 @@ impl<'m> Tracker<'m> {
 
     fn run(&mut self, kind: RunKind, frame: &Frame, roi: Roi) -> Result<Detection> {
         self.runs[kind as usize] += 1;
-        let started = std::time::Instant::now();
-        crop_into_parallel(frame, &roi, INPUT_SIDE, &mut self.crop, self.options.crop_threads);
-        let cropped = std::time::Instant::now();
-        let raw = self.model.infer(&self.crop, frame.index)?;
-        self.crop_secs += (cropped - started).as_secs_f64();
-        self.model_secs += cropped.elapsed().as_secs_f64();
+        let (found, crop_secs, model_secs) = answer(self.model, &mut self.crop, frame, roi, self.options.crop_threads)?;
+        self.crop_secs += crop_secs;
+        self.model_secs += model_secs;
         self.inferences += 1;
-        let side = INPUT_SIDE as f64;
-        let image = raw
-            .landmarks
-            .iter()
-            .map(|l| {
-                let [x, y] = roi.to_image(f64::from(l[0]), f64::from(l[1]), side);
-                [x, y, f64::from(l[2]) / side * roi.size, f64::from(l[3])]
-            })
-            .collect();
-        let world = raw.world[..BODY_LANDMARKS]
-            .iter()
-            .map(|w| {
-                let [x, y] = roi.rotate(f64::from(w[0]), f64::from(w[1]));
-                Vector3::new(x, y, f64::from(w[2]))
-            })
-            .collect();
-        debug_assert_eq!(raw.landmarks.len(), LANDMARKS);
-        Ok(Detection { frame: frame.index, roi, presence: raw.presence, image, world })
+        Ok(found)
     }
+
+    /// The answers for crops `a` (this core) and `b` (the spare session, on the other core),
+    /// made at the same time; the runs are counted by the caller, which may not need `b`'s.
+    fn run_pair(&mut self, frame: &Frame, a: Roi, b: Roi) -> Result<(Detection, Detection)> {
+        let Some((spare, spare_crop)) = self.spare.as_mut() else {
+            unreachable!("run_pair is called with a spare session");
+        };
+        let (model, crop, threads) = (&mut *self.model, &mut self.crop, self.options.crop_threads);
+        let (first, second) = std::thread::scope(|scope| {
+            let second = scope.spawn(|| answer(spare, spare_crop, frame, b, 1));
+            let first = answer(model, crop, frame, a, threads);
+            (first, second.join())
+        });
+        let (first, crop_secs, model_secs) = first?;
+        let second = match second {
+            Ok(answered) => answered?.0,
+            Err(panic) => std::panic::resume_unwind(panic),
+        };
+        self.crop_secs += crop_secs;
+        self.model_secs += model_secs;
+        self.inferences += 1;
+        Ok((first, second))
+    }
+}
+
+impl Drop for Tracker<'_> {
+    /// Hands the spare session back to the model for its next clip.
+    fn drop(&mut self) {
+        if let Some((spare, _)) = self.spare.take() {
+            self.model.give_spare(spare);
+        }
+    }
+}
+
+/// `model`'s answer for crop `roi` of `frame` in the frame's terms, with the seconds spent
+/// cropping (into `crop`, over `crop_threads`) and in the model.
+fn answer(
+    model: &mut PoseModel,
+    crop: &mut [f32],
+    frame: &Frame,
+    roi: Roi,
+    crop_threads: usize,
+) -> Result<(Detection, f64, f64)> {
+    let started = std::time::Instant::now();
+    crop_into_parallel(frame, &roi, INPUT_SIDE, crop, crop_threads);
+    let cropped = std::time::Instant::now();
+    let raw = model.infer(crop, frame.index)?;
+    let (crop_secs, model_secs) = ((cropped - started).as_secs_f64(), cropped.elapsed().as_secs_f64());
+    let side = INPUT_SIDE as f64;
+    let image = raw
+        .landmarks
+        .iter()
+        .map(|l| {
+            let [x, y] = roi.to_image(f64::from(l[0]), f64::from(l[1]), side);
+            [x, y, f64::from(l[2]) / side * roi.size, f64::from(l[3])]
+        })
+        .collect();
+    let world = raw.world[..BODY_LANDMARKS]
+        .iter()
+        .map(|w| {
+            let [x, y] = roi.rotate(f64::from(w[0]), f64::from(w[1]));
+            Vector3::new(x, y, f64::from(w[2]))
+        })
+        .collect();
+    debug_assert_eq!(raw.landmarks.len(), LANDMARKS);
+    Ok((Detection { frame: frame.index, roi, presence: raw.presence, image, world }, crop_secs, model_secs))
 }
 
 /// Whether the body found in crop `roi` is the one it was placed on: its centre within a quarter

@@ -121,6 +121,41 @@ fn sports2d_keeps_the_flipping_man_and_never_takes_the_woman_walking_past() {
 }
 
 #[test]
+fn the_spare_session_changes_no_answer_only_who_computes_it() {
+    // Sports2D's flip and first frame ask many candidate crops; with the spare session they go two
+    // at a time, and the track must be the same to the bit: every frame's crop, presence and
+    // landmarks, and the runs by kind.
+    let run = |spare_session: bool| {
+        let mut model = PoseModel::load(&lite_model(), 1).unwrap();
+        let mut options = ExtractOptions::default();
+        options.tracker.spare_session = spare_session;
+        extract(&video("sports2d_demo.mp4"), &mut model, &options, &mut |_, _| {}).unwrap()
+    };
+    let (alone, paired) = (run(false), run(true));
+    assert_eq!(alone.runs.spare_unused, 0);
+    let two_cores = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    assert_eq!(paired.runs.spare_unused > 0, two_cores, "{:?}", paired.runs);
+    let kinds = |e: &understudy_vision::Extraction| [e.runs.tracked, e.runs.nearby, e.runs.search, e.runs.refine];
+    assert_eq!(kinds(&alone), kinds(&paired));
+    assert_eq!(alone.inferences, paired.inferences);
+    assert_eq!(alone.detections.len(), paired.detections.len());
+    for (a, b) in alone.detections.iter().zip(&paired.detections) {
+        match (a, b) {
+            (None, None) => {}
+            (Some(a), Some(b)) => {
+                assert_eq!(a.roi, b.roi, "frame {}", a.frame);
+                assert_eq!(a.presence.to_bits(), b.presence.to_bits(), "frame {}", a.frame);
+                let bits = |d: &understudy_vision::tracker::Detection| {
+                    d.image.iter().flatten().map(|v| v.to_bits()).collect::<Vec<u64>>()
+                };
+                assert_eq!(bits(a), bits(b), "frame {}", a.frame);
+            }
+            _ => panic!("a person on one run's frame and not the other's: {a:?} / {b:?}"),
+        }
+    }
+}
+
+#[test]
 fn sports2d_tracking_holds_when_every_crop_changes_a_little() {
     // The same clip decoded at 1280 pixels instead of 1768: every crop the model sees differs
     // slightly. At the old presence threshold the flip's track hung on such differences (217 to
