@@ -334,24 +334,22 @@ impl<'m> Tracker<'m> {
         let kind = |test: Test| if test == Test::Near { RunKind::Nearby } else { RunKind::Search };
         let mut at = 0;
         while let Some(first) = candidates.get(at) {
-            let (found, next) = match candidates.get(at + 1) {
-                Some(second) if self.spare.is_some() => {
-                    let (a, b) = self.run_pair(frame, first.0, second.0)?;
-                    (a, Some((b, second)))
-                }
-                _ => (self.run(kind(first.1), frame, first.0)?, None),
+            let paired = match candidates.get(at + 1) {
+                Some(second) => self.run_pair(frame, first.0, second.0)?.map(|(a, b)| (a, Some((b, second)))),
+                None => None,
             };
-            if self.spare.is_some() && next.is_some() {
-                self.runs[kind(first.1) as usize] += 1;
-            }
+            let (found, next) = match paired {
+                Some(pair) => pair,
+                None => (self.answer_here(frame, first.0)?, None),
+            };
+            self.count(kind(first.1));
             if passes(self, &found, first) {
                 self.spare_unused += usize::from(next.is_some());
                 return Ok(Some((found, first.1)));
             }
             at += 1;
             if let Some((found, second)) = next {
-                self.runs[kind(second.1) as usize] += 1;
-                self.inferences += 1;
+                self.count(kind(second.1));
                 at += 1;
                 if passes(self, &found, second) {
                     return Ok(Some((found, second.1)));
@@ -428,21 +426,31 @@ impl<'m> Tracker<'m> {
         found
     }
 
+    /// A counted model run on crop `roi` of `frame`.
     fn run(&mut self, kind: RunKind, frame: &Frame, roi: Roi) -> Result<Detection> {
+        self.count(kind);
+        self.answer_here(frame, roi)
+    }
+
+    /// Counts a model run whose answer the tracker used.
+    fn count(&mut self, kind: RunKind) {
         self.runs[kind as usize] += 1;
+        self.inferences += 1;
+    }
+
+    /// The main session's answer for crop `roi` of `frame` (uncounted), its time recorded.
+    fn answer_here(&mut self, frame: &Frame, roi: Roi) -> Result<Detection> {
         let (found, crop_secs, model_secs) = answer(self.model, &mut self.crop, frame, roi, self.options.crop_threads)?;
         self.crop_secs += crop_secs;
         self.model_secs += model_secs;
-        self.inferences += 1;
         Ok(found)
     }
 
     /// The answers for crops `a` (this core) and `b` (the spare session, on the other core),
-    /// made at the same time; the runs are counted by the caller, which may not need `b`'s.
-    fn run_pair(&mut self, frame: &Frame, a: Roi, b: Roi) -> Result<(Detection, Detection)> {
-        let Some((spare, spare_crop)) = self.spare.as_mut() else {
-            unreachable!("run_pair is called with a spare session");
-        };
+    /// made at the same time; `None` without a spare session. Uncounted: the caller counts the
+    /// answers it reaches.
+    fn run_pair(&mut self, frame: &Frame, a: Roi, b: Roi) -> Result<Option<(Detection, Detection)>> {
+        let Some((spare, spare_crop)) = self.spare.as_mut() else { return Ok(None) };
         let (model, crop, threads) = (&mut *self.model, &mut self.crop, self.options.crop_threads);
         let (first, second) = std::thread::scope(|scope| {
             let second = scope.spawn(|| answer(spare, spare_crop, frame, b, 1));
@@ -456,8 +464,7 @@ impl<'m> Tracker<'m> {
         };
         self.crop_secs += crop_secs;
         self.model_secs += model_secs;
-        self.inferences += 1;
-        Ok((first, second))
+        Ok(Some((first, second)))
     }
 }
 
