@@ -8,8 +8,9 @@ use crate::failure::{Failure, Outcome};
 use crate::input;
 use crate::policy_run::control_fps;
 
-/// Self-colliding body pairs printed (the most frequent first); `--json` has them all.
-const SHOWN_SELF_COLLISIONS: usize = 5;
+/// Lines printed of a list (self-colliding body pairs, the most frequent first; foot slides, the
+/// longest first) before a "… N more" line; `--json` has them all.
+const SHOWN_PER_LIST: usize = 5;
 
 #[derive(Serialize)]
 struct Report {
@@ -236,18 +237,18 @@ fn print_plausibility(p: &understudy_retarget::Plausibility, fps: f64) {
         p.feet.foot_slide_p95_m_per_sec,
         p.feet.foot_float_median_m
     );
-    for slide in p.feet.slides.iter().take(SHOWN_SELF_COLLISIONS) {
+    for slide in p.feet.slides.iter().take(SHOWN_PER_LIST) {
         println!("  slide     {}", slide_line(slide, fps));
     }
-    if p.feet.slides.len() > SHOWN_SELF_COLLISIONS {
-        println!("  slide     … {} more (--json lists them all)", p.feet.slides.len() - SHOWN_SELF_COLLISIONS);
+    if p.feet.slides.len() > SHOWN_PER_LIST {
+        println!("  slide     … {} more (--json lists them all)", p.feet.slides.len() - SHOWN_PER_LIST);
     }
     if p.self_collisions.is_empty() {
         println!("  self      no self-collision");
     }
     let mut pairs: Vec<_> = p.self_collisions.iter().collect();
     pairs.sort_by_key(|c| std::cmp::Reverse(c.frames));
-    for c in pairs.iter().take(SHOWN_SELF_COLLISIONS) {
+    for c in pairs.iter().take(SHOWN_PER_LIST) {
         println!(
             "  self      {} touches {} in {} frames ({:.2} s) from frame {} ({:.2} s; up to {:.3} m deep)",
             c.bodies[0],
@@ -259,8 +260,8 @@ fn print_plausibility(p: &understudy_retarget::Plausibility, fps: f64) {
             c.max_depth_m
         );
     }
-    if pairs.len() > SHOWN_SELF_COLLISIONS {
-        println!("  self      … {} more pairs (--json lists them all)", pairs.len() - SHOWN_SELF_COLLISIONS);
+    if pairs.len() > SHOWN_PER_LIST {
+        println!("  self      … {} more pairs (--json lists them all)", pairs.len() - SHOWN_PER_LIST);
     }
 }
 
