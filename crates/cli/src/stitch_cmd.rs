@@ -127,8 +127,7 @@ fn transition_slides(robot: &Robot, sequence: &MotionSequence) -> Vec<Transition
     let Ok(map) = understudy_retarget::RetargetMap::resolve(robot.name(), robot) else {
         return Vec::new();
     };
-    let feet = understudy_retarget::assess(robot, &map, &sequence.motion).feet;
-    feet.slides
+    understudy_retarget::foot_slides(robot, &map, &sequence.motion)
         .into_iter()
         .filter_map(|slide| {
             let transition = sequence.segments.iter().find(|s| {

@@ -162,6 +162,12 @@ pub fn assess(robot: &Robot, map: &RetargetMap, motion: &RobotMotion) -> Plausib
     }
 }
 
+/// The stretches in which `motion`'s feet slide over the floor without lifting (as [`assess`]
+/// finds them, without its other measures: no self-collision test).
+pub fn foot_slides(robot: &Robot, map: &RetargetMap, motion: &RobotMotion) -> Vec<FootSlide> {
+    Posed::of(robot, map, motion, |_, _| {}).slides_over_the_floor(map, motion.fps().frame_time_secs())
+}
+
 /// A motion posed frame by frame: the map's keypoints on the robot (frames × keypoints), each
 /// contact point's foot's lowest collision point (frames × contact points), and the deepest any
 /// collision geometry goes below the floor.
@@ -186,22 +192,29 @@ impl Posed {
         let mut points = Vec::with_capacity(frames * map.keypoints.len());
         let mut foot_low = Vec::with_capacity(frames * map.contact_points.len());
         let mut rest_low = Vec::with_capacity(frames);
+        // Each contact point's foot body, and per frame each such body's lowest point: one pass
+        // over the collision geometry gives the feet's, the rest's and the penetration.
         let feet: Vec<usize> = map.contact_points.iter().map(|c| map.keypoints[c.keypoint].0).collect();
+        let mut feet_low = vec![f64::INFINITY; feet.len()];
         let mut penetration: f64 = 0.0;
         for t in 0..frames {
             kin.set_configuration(&motion.root_pos()[t], &motion.root_quat()[t], motion.joint_pos_at(t));
             kin.forward();
             points.extend(map.keypoints.iter().map(|(b, p, _)| kin.body_pos(*b) + kin.body_quat(*b) * p));
-            foot_low.extend(
-                map.contact_points.iter().map(|c| kin.lowest_collision_point_of(Some(map.keypoints[c.keypoint].0))),
-            );
-            let rest = kin
-                .collision_low_points()
-                .filter(|(body, _)| !feet.contains(body))
-                .map(|(_, point)| point.z)
-                .fold(f64::INFINITY, f64::min);
-            let lowest = foot_low[foot_low.len() - map.contact_points.len()..].iter().fold(rest, |a, &b| a.min(b));
-            penetration = penetration.max(-lowest);
+            feet_low.fill(f64::INFINITY);
+            let mut rest = f64::INFINITY;
+            for (body, point) in kin.collision_low_points() {
+                let mut on_a_foot = false;
+                for (low, _) in feet_low.iter_mut().zip(&feet).filter(|(_, foot)| **foot == body) {
+                    *low = low.min(point.z);
+                    on_a_foot = true;
+                }
+                if !on_a_foot {
+                    rest = rest.min(point.z);
+                }
+            }
+            foot_low.extend_from_slice(&feet_low);
+            penetration = penetration.max(-feet_low.iter().fold(rest, |a, &b| a.min(b)));
             rest_low.push(rest);
             each(t, &mut kin);
         }

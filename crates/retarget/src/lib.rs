@@ -25,7 +25,7 @@ pub mod map;
 pub mod preset;
 pub mod retarget;
 
-pub use assess::{FeetDown, FootSlide, JointStats, Plausibility, SelfCollision, assess};
+pub use assess::{FeetDown, FootSlide, JointStats, Plausibility, SelfCollision, assess, foot_slides};
 pub use ik::{BodyTarget, IkConfig, IkReport, IkSolver, Separation};
 pub use map::RetargetMap;
 pub use preset::{KEYPOINTS, SkeletonPreset, detect_preset};

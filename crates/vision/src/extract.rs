@@ -108,12 +108,13 @@ pub fn extract(
     progress: &mut dyn FnMut(usize, Option<usize>),
 ) -> Result<Extraction> {
     let start = Instant::now();
-    // The spare session (see `TrackerOptions::spare_session`) loads while ffmpeg starts; without
-    // it (it failed to load) the track is the same, only slower where it searches.
-    let path = model.path().to_path_buf();
+    // The spare session (see `TrackerOptions::spare_session`: the same file on one thread) loads
+    // while ffmpeg starts; without it (it failed to load) the track is the same, only slower
+    // where it searches.
+    let path = model.path();
     let load_spare = options.tracker.spare_session && model.wants_spare() && !model.has_spare();
     let (opened, spare) = std::thread::scope(|scope| {
-        let loading = load_spare.then(|| scope.spawn(|| PoseModel::load_spare_of(&path)));
+        let loading = load_spare.then(|| scope.spawn(|| PoseModel::load(path, 1)));
         let opened = open_planned(video, options.fps, options.max_side, options.decode_threads);
         (opened, loading.and_then(|loading| loading.join().ok()))
     });

@@ -121,7 +121,7 @@ pub struct PoseModel {
     session: Session,
     threads: usize,
     /// A second session of the same file on one thread, for the tracker's candidate crops on the
-    /// decoder's core ([`PoseModel::load_spare`]); kept for the next clip.
+    /// decoder's core (extraction loads it, [`PoseModel::give_spare`]); kept for the next clip.
     spare: Option<Box<PoseModel>>,
 }
 
@@ -167,18 +167,13 @@ impl PoseModel {
         self.spare.is_some()
     }
 
-    /// A spare session for this model: the same file on one thread, which answers every crop
-    /// exactly as this session does on one thread. Slow work (a session's creation), so
-    /// extraction does it beside ffmpeg's start.
-    pub fn load_spare_of(path: &Path) -> Result<PoseModel> {
-        Self::load(path, 1)
-    }
-
     /// The spare session, if loaded, lent out until [`PoseModel::give_spare`].
     pub fn take_spare(&mut self) -> Option<PoseModel> {
         self.spare.take().map(|spare| *spare)
     }
 
+    /// Keeps `spare` as this model's spare session: the same file loaded on one thread, which
+    /// answers every crop exactly as this session does on one thread.
     pub fn give_spare(&mut self, spare: PoseModel) {
         self.spare = Some(Box::new(spare));
     }

@@ -459,10 +459,10 @@ mod gather {
         // SAFETY: the caller's block is inside, where the box keeps four bytes from each whole
         // pixel, in its row and the next, within the plane.
         let (row, next) = unsafe { (_mm256_i32gather_epi32::<1>(base, at), _mm256_i32gather_epi32::<1>(base, below)) };
-        let byte = |v: __m256i, shift: i32| {
-            _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srl_epi32(v, _mm_cvtsi32_si128(shift)), _mm256_set1_epi32(0xff)))
-        };
-        let (a, b, c, e) = (byte(row, 0), byte(row, 8), byte(next, 0), byte(next, 8));
+        // The gathered word's low byte is the whole pixel's, the next its right neighbour's.
+        let low = |v: __m256i| _mm256_cvtepi32_ps(_mm256_and_si256(v, _mm256_set1_epi32(0xff)));
+        let second = |v: __m256i| low(_mm256_srli_epi32::<8>(v));
+        let (a, b, c, e) = (low(row), second(row), low(next), second(next));
         let top = _mm256_add_ps(a, _mm256_mul_ps(fx, _mm256_sub_ps(b, a)));
         let bottom = _mm256_add_ps(c, _mm256_mul_ps(fx, _mm256_sub_ps(e, c)));
         _mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bottom, top)))
